@@ -1,0 +1,470 @@
+"""The dynamic window approach (section 3.3.2, eqs. 15-21) on the formation reference point.
+
+The formation is planned as one vessel of radius ``body_radius_m`` centred on
+the reference point.  A command (v, omega) is sampled over the window
+V = Vm ∩ Vd ∩ Va (eqs. 16-19), each sample is rolled out with eq. (15) over
+the horizon, and the admissible samples are scored with eq. (20) (heading,
+the "original") or eq. (21) (goal distance, the "improved"), both plus the
+clearance and velocity terms.
+
+Frame: x north (m), y east (m), yaw clockwise from north (rad), turn rate
+positive clockwise.  Eq. (15) reads x += v dt cos(yaw), y += v dt sin(yaw),
+yaw += omega dt.
+
+Decisions the paper leaves open (the loop reference in
+``groundstation/dwa_reference.py`` implements exactly the same ones):
+
+- sigma is min-max normalisation of each term over the admissible window
+  (Fox, Burgard & Thrun 1997 normalise each term; dividing by the sum makes a
+  term's weight depend on its offset: a goal distance of 70 m that varies by
+  1 m over the window would weigh ~1/70 of a velocity term).  A term that is
+  flat over the window (all clearances saturated, one speed) contributes 0.
+- clearance of a trajectory = min over steps 1..N and obstacles of
+  (distance from the predicted reference to the predicted obstacle centre
+  - obstacle radius - body radius), saturated at clearance_cap_m + inflation_m
+  ("a constant when no obstacle is near", eq. 20 text).  Inadmissible when
+  < 0 or when eq. (18) fails: v > sqrt(2 c decel) or |omega| > sqrt(2 c yaw_accel).
+  The scored clearance term is c - inflation_m, so a grazing path scores worse
+  than one that keeps the margin.
+- goal distance (eq. 21) = the distance from the trajectory's end point to
+  the goal (the closest point along it would be flat once heading away, and
+  could not steer back), or its closest approach when that is within the
+  goal tolerance (it arrives; the end point would have it slow down early
+  to end on the goal); heading (eq. 20) = pi - |bearing to the goal from
+  the end point - end yaw|, or pi when the trajectory arrives (the bearing
+  from an end point past the goal points backwards).
+- the outermost slot: a sample is excluded when v + |omega| rim_radius_m >
+  rim_speed_limit_m_s.
+- braking: the window's top speed is capped at sqrt(2 decel max(0, d - tol)).
+- ties (scores within _TIE_EPS of the best) go to the smallest |omega|, then
+  the preferred turn side, then the higher speed, then the lowest index.
+- no admissible sample: the safest stop, i.e. the slowest speed of the window
+  (maximum deceleration) with the turn rate of most clearance.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from usv_common.errors import UsvError
+from usv_common.params import param
+
+logger = logging.getLogger(__name__)
+
+EVALUATIONS = ("improved", "original")
+OBSTACLE_COLUMNS = 5  # north_m, east_m, radius_m, v_north_m_s, v_east_m_s
+
+# Scores closer than this to the best are ties (the two implementations differ by ulps).
+_TIE_EPS = 1e-9
+# A term whose spread over the window is below this is flat: it contributes 0.
+_FLAT_EPS = 1e-9
+# Safety slack (m) of the exact obstacle pruning bound.
+_PRUNE_SLACK_M = 1e-6
+
+
+class DwaInputError(UsvError, ValueError):
+    """A planner input (state, goal, obstacle array) that cannot be planned on."""
+
+
+@dataclass(frozen=True)
+class DwaParams:
+    """The DWA of the reference point and the navigator around it (one group)."""
+
+    evaluation: str = param("improved", "-", None, None,
+                            "eq. 21 (goal distance, 'improved') or eq. 20 (heading, 'original')",
+                            choices=EVALUATIONS)
+    v_min_m_s: float = param(0.0, "m/s", 0.0, 10.0, "lowest reference speed (eq. 16); 0 lets it stop")
+    v_max_m_s: float = param(1.5, "m/s", 0.01, 20.0, "top reference speed (eq. 16)")
+    omega_max_rad_s: float = param(0.3, "rad/s", 0.001, 3.0, "turn-rate bound, either side (eq. 16)")
+    accel_m_s2: float = param(0.3, "m/s^2", 0.001, 10.0, "speed increase per second in the window (eq. 17)")
+    decel_m_s2: float = param(0.5, "m/s^2", 0.001, 10.0, "braking of eqs. 17-18 and of the goal approach")
+    yaw_accel_rad_s2: float = param(0.5, "rad/s^2", 0.001, 10.0, "turn-rate change per second (eqs. 17-18)")
+    v_samples: int = param(15, "-", 1, 401, "speeds sampled over the window")
+    omega_samples: int = param(31, "-", 1, 401, "turn rates sampled over the window")
+    horizon_s: float = param(6.0, "s", 0.1, 30.0, "prediction horizon of each sample")
+    step_s: float = param(0.1, "s", 0.01, 1.0, "integration step of eq. 15 over the horizon")
+    plan_period_s: float = param(0.1, "s", 0.01, 2.0, "dt of the dynamic window (eq. 17): the planning period")
+    alpha: float = param(1.0, "-", 0.0, 10.0, "weight of the goal term (goal distance or heading)")
+    beta: float = param(0.8, "-", 0.0, 10.0, "weight of the clearance term")
+    gamma: float = param(0.2, "-", 0.0, 10.0, "weight of the velocity term")
+    goal_span_floor_m: float = param(1.0, "m", 0.0, 100.0,
+                                     "sigma: the goal-distance term's span is floored at this (0: pure min-max)")
+    heading_span_floor_rad: float = param(0.3, "rad", 0.0, 3.2,
+                                          "sigma: the heading term's span is floored at this (0: pure min-max)")
+    clearance_span_floor_m: float = param(1.0, "m", 0.0, 100.0,
+                                          "sigma: the clearance term's span is floored at this (0: pure min-max)")
+    inflation_m: float = param(1.0, "m", 0.0, 20.0,
+                               "clearance margin scored beyond body + obstacle radius")
+    moving_margin_s: float = param(2.0, "s", 0.0, 30.0,
+                                   "a moving obstacle's radius grows by its speed times this (prediction doubt)")
+    margin_gain: float = param(3.0, "-", 1.0, 100.0,
+                               "slope of the clearance term inside the inflation margin, relative to outside")
+    clearance_cap_m: float = param(3.0, "m", 0.1, 50.0,
+                                   "scored clearance saturates here: the constant dist() with nothing near")
+    goal_tolerance_m: float = param(1.0, "m", 0.05, 20.0, "at the goal within this; zero command")
+    reversal_penalty: float = param(0.2, "-", 0.0, 10.0,
+                                    "score penalty of turning against prefer_turn_sign (oscillation guard)")
+    turn_deadband_rad_s: float = param(0.02, "rad/s", 0.0, 1.0,
+                                       "turn rates within this are straight, no turn side")
+    turn_hold_s: float = param(3.0, "s", 0.0, 60.0,
+                               "navigator: after a change of turn side, prefer it for this long")
+    static_speed_m_s: float = param(0.05, "m/s", 0.0, 5.0,
+                                    "navigator: obstacles slower than this are static (routed around)")
+    route_margin_m: float = param(0.5, "m", 0.0, 20.0,
+                                  "navigator: route clearance beyond body radius + inflation")
+    route_polygon_sides: int = param(16, "-", 6, 64, "navigator: sides of the polygon around each circle")
+    switch_radius_m: float = param(4.0, "m", 0.1, 100.0, "navigator: next waypoint within this of the current")
+    stuck_progress_m: float = param(1.0, "m", 0.01, 100.0,
+                                    "navigator: the remaining route must shrink by this ...")
+    stuck_window_s: float = param(15.0, "s", 1.0, 600.0, "navigator: ... within this, else stuck")
+    max_replans: int = param(2, "-", 0, 20, "navigator: stuck re-plans before the goal is unreachable")
+
+    def n_steps(self) -> int:
+        """Steps of eq. (15) over the horizon."""
+        return max(1, int(round(self.horizon_s / self.step_s)))
+
+    def saturation_m(self) -> float:
+        """Clearance beyond which nothing changes (m): cap of the scored term plus inflation."""
+        return self.clearance_cap_m + self.inflation_m
+
+    def velocity_span_floor_m_s(self) -> float:
+        """The velocity term's span floor (m/s): the nominal width of the window's speeds."""
+        return (self.accel_m_s2 + self.decel_m_s2) * self.plan_period_s
+
+    def check(self) -> None:
+        """Cross-field rules; raises ValueError."""
+        if self.v_min_m_s >= self.v_max_m_s:
+            raise ValueError(f"v_min_m_s ({self.v_min_m_s}) must be below v_max_m_s ({self.v_max_m_s})")
+        if self.alpha + self.beta + self.gamma <= 0.0:
+            raise ValueError("alpha + beta + gamma must be positive")
+        if self.step_s > self.horizon_s:
+            raise ValueError(f"step_s ({self.step_s}) must not exceed horizon_s ({self.horizon_s})")
+        need = max(self.v_max_m_s ** 2 / (2.0 * self.decel_m_s2),
+                   self.omega_max_rad_s ** 2 / (2.0 * self.yaw_accel_rad_s2))
+        if self.saturation_m() < need:
+            raise ValueError(
+                f"clearance_cap_m + inflation_m ({self.saturation_m():.3f} m) must be at least the "
+                f"stopping distance of eq. 18 ({need:.3f} m), or open water would slow the reference")
+        brake = self.goal_tolerance_m + self.v_max_m_s ** 2 / (2.0 * self.decel_m_s2)
+        if self.switch_radius_m < brake:
+            raise ValueError(
+                f"switch_radius_m ({self.switch_radius_m}) must be at least goal_tolerance_m + "
+                f"v_max^2/(2 decel) = {brake:.3f} m, or the reference brakes at every waypoint")
+
+
+@dataclass(frozen=True)
+class DwaState:
+    """The reference point: position (m, fleet frame), yaw (rad, cw from north), speed, turn rate (cw +)."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_m_s: float
+    yaw_rate_rad_s: float
+
+
+@dataclass(frozen=True)
+class DwaResult:
+    """The command, with what the planner saw.
+
+    status: "ok", "no_admissible" (the safest stop; score is -inf) or
+    "at_goal" (zero command; samples 0).  min_clearance_m is the chosen
+    trajectory's clearance (saturated at clearance_cap_m + inflation_m).
+    """
+
+    speed_m_s: float
+    yaw_rate_rad_s: float
+    admissible: int
+    samples: int
+    min_clearance_m: float
+    score: float
+    status: str
+
+
+@dataclass(frozen=True)
+class Window:
+    """The dynamic window V = Vm ∩ Vd (eqs. 16-17) with the goal braking cap (m/s, rad/s)."""
+
+    v_lo_m_s: float
+    v_hi_m_s: float
+    omega_lo_rad_s: float
+    omega_hi_rad_s: float
+
+
+@dataclass(frozen=True)
+class DwaEvaluation:
+    """Every sample of one plan, for tests and diagnostics. Arrays have shape (S,), S = v_samples * omega_samples.
+
+    Sample s is speed index s // omega_samples, turn-rate index s % omega_samples.
+    score is -inf where not admissible.  index is the chosen sample.
+    """
+
+    window: Window
+    speed_m_s: np.ndarray
+    yaw_rate_rad_s: np.ndarray
+    rim_ok: np.ndarray
+    admissible: np.ndarray
+    clearance_m: np.ndarray
+    goal_term: np.ndarray
+    clearance_term: np.ndarray
+    velocity_term: np.ndarray
+    score: np.ndarray
+    index: int
+    status: str
+
+
+def _clamp(value: float, lo: float, hi: float) -> float:
+    return lo if value < lo else hi if value > hi else value
+
+
+def dynamic_window(state: DwaState, goal_distance_m: float, params: DwaParams) -> Window:
+    """Vm ∩ Vd (eqs. 16-17) over one planning period, the speed capped to stop at the goal.
+
+    When the current speed lies outside Vm the window collapses onto the
+    nearest bound (the intersection would be empty).
+    """
+    p = params
+    dt = p.plan_period_s
+    v_lo = _clamp(state.speed_m_s - p.decel_m_s2 * dt, p.v_min_m_s, p.v_max_m_s)
+    v_hi = _clamp(state.speed_m_s + p.accel_m_s2 * dt, p.v_min_m_s, p.v_max_m_s)
+    v_cap = math.sqrt(2.0 * p.decel_m_s2 * max(0.0, goal_distance_m - p.goal_tolerance_m))
+    v_hi = max(v_lo, min(v_hi, v_cap))
+    w_lo = _clamp(state.yaw_rate_rad_s - p.yaw_accel_rad_s2 * dt, -p.omega_max_rad_s, p.omega_max_rad_s)
+    w_hi = _clamp(state.yaw_rate_rad_s + p.yaw_accel_rad_s2 * dt, -p.omega_max_rad_s, p.omega_max_rad_s)
+    return Window(v_lo, v_hi, w_lo, w_hi)
+
+
+def sample_grid(lo: float, hi: float, n: int) -> np.ndarray:
+    """n values from lo to hi, symmetric about the middle (exactly 0 there for a symmetric odd grid). Shape (n,)."""
+    mid = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo)
+    if n == 1:
+        return np.array([mid])
+    frac = (2.0 * np.arange(n) - (n - 1)) / (n - 1)
+    return mid + half * frac
+
+
+def check_inputs(state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
+                 body_radius_m: float) -> np.ndarray:
+    """Validate the inputs; return the obstacles as a float array of shape (K, 5)."""
+    values = (state.x_m, state.y_m, state.yaw_rad, state.speed_m_s, state.yaw_rate_rad_s,
+              float(goal_xy[0]), float(goal_xy[1]), body_radius_m)
+    if not all(math.isfinite(v) for v in values):
+        raise DwaInputError(f"dwa: non-finite state, goal or body radius: {values!r}")
+    if body_radius_m < 0.0:
+        raise DwaInputError(f"dwa: body_radius_m must be >= 0, got {body_radius_m}")
+    obs = np.asarray(obstacles, dtype=float)
+    if obs.size == 0:
+        return np.zeros((0, OBSTACLE_COLUMNS))
+    if obs.ndim != 2 or obs.shape[1] != OBSTACLE_COLUMNS:
+        raise DwaInputError(f"dwa: obstacles must have shape (K, 5), got {obs.shape}")
+    if not np.all(np.isfinite(obs)):
+        raise DwaInputError("dwa: non-finite obstacle row")
+    if np.any(obs[:, 2] < 0.0):
+        raise DwaInputError("dwa: negative obstacle radius")
+    return obs
+
+
+def effective_obstacles(obstacles: np.ndarray, params: DwaParams) -> np.ndarray:
+    """Obstacles (K, 5) with each radius grown by moving_margin_s times its speed."""
+    if len(obstacles) == 0:
+        return obstacles
+    out = obstacles.copy()
+    vx = obstacles[:, 3]
+    vy = obstacles[:, 4]
+    out[:, 2] = obstacles[:, 2] + params.moving_margin_s * np.sqrt(vx * vx + vy * vy)
+    return out
+
+
+def point_clearance(x_m: float, y_m: float, obstacles: np.ndarray, body_radius_m: float,
+                    saturation_m: float) -> float:
+    """Clearance (m) of the body at (x, y) now, saturated. obstacles (K, 5)."""
+    if len(obstacles) == 0:
+        return saturation_m
+    dx = x_m - obstacles[:, 0]
+    dy = y_m - obstacles[:, 1]
+    c = np.sqrt(dx * dx + dy * dy) - obstacles[:, 2] - body_radius_m
+    return float(min(saturation_m, float(c.min())))
+
+
+def _rollout(state: DwaState, v: np.ndarray, w: np.ndarray, n: int, dt: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (15) for every (v, w) pair. v (V,), w (W,) -> x, y of shape (V, W, n) and end yaw (W,).
+
+    The sums run in the same order as the loop reference (cumsum), so both
+    get the same positions.
+    """
+    nw = len(w)
+    inc = np.empty((nw, n))
+    inc[:, 0] = state.yaw_rad
+    inc[:, 1:] = (w * dt)[:, None]
+    yaw = np.cumsum(inc, axis=1)                       # (W, n): yaw before each step
+    yaw_end = yaw[:, -1] + w * dt                      # (W,)
+    vdt = (v * dt)[:, None, None]                      # (V, 1, 1)
+    dx = vdt * np.cos(yaw)[None, :, :]                 # (V, W, n)
+    dy = vdt * np.sin(yaw)[None, :, :]
+    dx[:, :, 0] += state.x_m
+    dy[:, :, 0] += state.y_m
+    return np.cumsum(dx, axis=2), np.cumsum(dy, axis=2), yaw_end
+
+
+def _clearance(x: np.ndarray, y: np.ndarray, obstacles: np.ndarray, body_radius_m: float,
+               saturation_m: float, dt: float) -> np.ndarray:
+    """Trajectory clearance (m), saturated. x, y (S, n); obstacles (K, 5) -> (S,)."""
+    s, n = x.shape
+    out = np.full(s, saturation_m)
+    if len(obstacles) == 0:
+        return out
+    t = dt * np.arange(1, n + 1)                                   # (n,)
+    ox = obstacles[:, 0][None, :] + obstacles[:, 3][None, :] * t[:, None]   # (n, K)
+    oy = obstacles[:, 1][None, :] + obstacles[:, 4][None, :] * t[:, None]
+    ddx = x[:, :, None] - ox[None, :, :]                          # (S, n, K)
+    ddy = y[:, :, None] - oy[None, :, :]
+    d2 = (ddx * ddx + ddy * ddy).min(axis=1)                      # (S, K): sqrt is monotone
+    c = (np.sqrt(d2) - obstacles[:, 2][None, :]) - body_radius_m
+    return np.minimum(out, c.min(axis=1))
+
+
+def _prune(state: DwaState, obstacles: np.ndarray, reach_m_s: float, horizon_s: float,
+           body_radius_m: float, saturation_m: float) -> np.ndarray:
+    """Drop obstacles that cannot come within saturation_m of any trajectory (exact bound).
+
+    Every predicted point lies within reach_m_s * t of the start, and an
+    obstacle within |v_obs| * t of where it is.
+    """
+    if len(obstacles) == 0:
+        return obstacles
+    dx = obstacles[:, 0] - state.x_m
+    dy = obstacles[:, 1] - state.y_m
+    dist = np.sqrt(dx * dx + dy * dy)
+    closing = (reach_m_s + np.hypot(obstacles[:, 3], obstacles[:, 4])) * horizon_s
+    lower = dist - closing - obstacles[:, 2] - body_radius_m
+    return obstacles[lower <= saturation_m + _PRUNE_SLACK_M]
+
+
+def _wrap_pi(a: np.ndarray) -> np.ndarray:
+    """Wrap to (-pi, pi], the same operations as usv_common.geometry.wrap_pi."""
+    r = np.fmod(a + math.pi, 2.0 * math.pi)
+    r = np.where(r <= 0.0, r + 2.0 * math.pi, r)
+    return r - math.pi
+
+
+def _normalise(term: np.ndarray, mask: np.ndarray, floor: float) -> np.ndarray:
+    """Min-max over the admissible samples (mask), the span floored at floor; 0 where flat or not admissible.
+
+    Shape (S,).
+    """
+    out = np.zeros_like(term)
+    vals = term[mask]
+    lo = float(vals.min())
+    hi = float(vals.max())
+    span = hi - lo
+    if span > _FLAT_EPS:
+        out[mask] = (vals - lo) / max(span, floor)
+    return out
+
+
+def dwa_evaluate(state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
+                 body_radius_m: float, rim_radius_m: float, rim_speed_limit_m_s: float,
+                 params: DwaParams, prefer_turn_sign: int = 0) -> DwaEvaluation:
+    """Score every sample of the window (no goal-tolerance shortcut). See the module docstring."""
+    p = params
+    obs = effective_obstacles(check_inputs(state, goal_xy, obstacles, body_radius_m), p)
+    gx, gy = float(goal_xy[0]), float(goal_xy[1])
+    d_goal = math.sqrt((gx - state.x_m) ** 2 + (gy - state.y_m) ** 2)
+    win = dynamic_window(state, d_goal, p)
+    n = p.n_steps()
+    dt = p.step_s
+    sat = p.saturation_m()
+    v_grid = sample_grid(win.v_lo_m_s, win.v_hi_m_s, p.v_samples)
+    w_grid = sample_grid(win.omega_lo_rad_s, win.omega_hi_rad_s, p.omega_samples)
+    nv, nw = len(v_grid), len(w_grid)
+    xs, ys, yaw_end_w = _rollout(state, v_grid, w_grid, n, dt)
+    s_count = nv * nw
+    x = xs.reshape(s_count, n)
+    y = ys.reshape(s_count, n)
+    v = np.repeat(v_grid, nw)
+    w = np.tile(w_grid, nv)
+
+    near = _prune(state, obs, float(v_grid.max()), n * dt, body_radius_m, sat)
+    clearance = _clearance(x, y, near, body_radius_m, sat, dt)
+
+    rim_ok = v + np.abs(w) * rim_radius_m <= rim_speed_limit_m_s
+    safe = (clearance >= 0.0) & (v <= np.sqrt(2.0 * np.maximum(clearance, 0.0) * p.decel_m_s2)) \
+        & (np.abs(w) <= np.sqrt(2.0 * np.maximum(clearance, 0.0) * p.yaw_accel_rad_s2))
+    admissible = rim_ok & safe
+
+    gdx = x - gx
+    gdy = y - gy
+    d_all = np.sqrt(gdx * gdx + gdy * gdy)                       # (S, n)
+    d_min = d_all.min(axis=1)
+    arrives = d_min <= p.goal_tolerance_m                        # (S,)
+    if p.evaluation == "improved":
+        # A trajectory that arrives scores its closest approach, any other its end point.
+        goal_term = -np.where(arrives, d_min, d_all[:, -1])
+    else:
+        yaw_end = np.tile(yaw_end_w, nv)
+        bearing = np.arctan2(gy - y[:, -1], gx - x[:, -1])
+        goal_term = np.where(arrives, math.pi, math.pi - np.abs(_wrap_pi(bearing - yaw_end)))
+    excess = clearance - p.inflation_m
+    clearance_term = np.where(excess < 0.0, p.margin_gain * excess, excess)
+    velocity_term = v.copy()
+
+    against = (w * prefer_turn_sign < -p.turn_deadband_rad_s) if prefer_turn_sign != 0 \
+        else np.zeros(s_count, dtype=bool)
+    score = np.full(s_count, -math.inf)
+    if admissible.any():
+        goal_floor = p.goal_span_floor_m if p.evaluation == "improved" else p.heading_span_floor_rad
+        total = (p.alpha * _normalise(goal_term, admissible, goal_floor)
+                 + p.beta * _normalise(clearance_term, admissible, p.clearance_span_floor_m)
+                 + p.gamma * _normalise(velocity_term, admissible, p.velocity_span_floor_m_s()))
+        total = total - p.reversal_penalty * against
+        score[admissible] = total[admissible]
+        best = float(score[admissible].max())
+        cand = np.flatnonzero(admissible & (score >= best - _TIE_EPS))
+        order = np.lexsort((cand, -v[cand], against[cand], np.abs(w[cand])))
+        index = int(cand[order[0]])
+        status = "ok"
+    else:
+        # Safest stop: slowest speed (row 0), the turn of most clearance, rim respected if possible.
+        row = np.arange(nw)
+        ok = rim_ok[row] if rim_ok[row].any() else np.ones(nw, dtype=bool)
+        cands = row[ok]
+        best_c = float(clearance[cands].max())
+        cand = cands[clearance[cands] >= best_c - _TIE_EPS]
+        order = np.lexsort((cand, np.abs(w[cand])))
+        index = int(cand[order[0]])
+        status = "no_admissible"
+    return DwaEvaluation(win, v, w, rim_ok, admissible, clearance, goal_term, clearance_term,
+                         velocity_term, score, index, status)
+
+
+def dwa_plan(state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray, body_radius_m: float,
+             rim_radius_m: float, rim_speed_limit_m_s: float, params: DwaParams,
+             prefer_turn_sign: int = 0) -> DwaResult:
+    """One DWA command for the reference point.
+
+    obstacles: shape (K, 5) (north_m, east_m, radius_m, v_north_m_s,
+    v_east_m_s), predicted at constant velocity; K may be 0.
+    body_radius_m: the formation as one vessel. rim_radius_m,
+    rim_speed_limit_m_s: the outermost slot's distance and a vessel's top
+    speed. prefer_turn_sign: +1 (clockwise), -1 or 0: samples turning the
+    other way lose params.reversal_penalty.
+    """
+    obs = check_inputs(state, goal_xy, obstacles, body_radius_m)
+    gx, gy = float(goal_xy[0]), float(goal_xy[1])
+    d_goal = math.sqrt((gx - state.x_m) ** 2 + (gy - state.y_m) ** 2)
+    if d_goal <= params.goal_tolerance_m:
+        c_now = point_clearance(state.x_m, state.y_m, effective_obstacles(obs, params), body_radius_m,
+                                params.saturation_m())
+        return DwaResult(0.0, 0.0, 0, 0, c_now, 0.0, "at_goal")
+    ev = dwa_evaluate(state, goal_xy, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s,
+                      params, prefer_turn_sign)
+    i = ev.index
+    if ev.status == "no_admissible":
+        logger.debug("dwa: no admissible sample at (%.2f, %.2f): safest stop", state.x_m, state.y_m)
+    return DwaResult(float(ev.speed_m_s[i]), float(ev.yaw_rate_rad_s[i]), int(ev.admissible.sum()),
+                     len(ev.score), float(ev.clearance_m[i]), float(ev.score[i]), ev.status)

@@ -1,0 +1,187 @@
+"""One tick of the ground station, as a pure function.
+
+The ground station moves the reference point (eq. 3, or the DWA for a goal),
+ramps the scale, switches shapes, and emits one StructureBroadcast per tick
+plus the ShapeAnnouncement of the current version.  Shape and scale requests
+(from a mission schedule or an operator) go through :func:`request_shape`
+and :func:`request_scale`, which enforce eq. (11) as documented in
+usv_common/virtual_structure.py.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from groundstation.assignment import assign_slots
+from groundstation.reference import GoalPath, Path, ReferenceParams, ReferenceState, path_start, reference_step
+from onboard.virtual_leader import LeaderParams
+from usv_common.errors import FormationError
+from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast
+from usv_common.params import param
+from usv_common.vessel import VesselLimits
+from usv_common.virtual_structure import Shape, StructureFrame, check_scale, check_shape, slot_target
+
+XY = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class FormationParams:
+    """How the ground station changes the formation."""
+
+    rate_hz: float = param(10.0, "Hz", 1.0, 100.0, "ground-station tick and broadcast rate")
+    scale_rate_1_s: float = param(0.02, "1/s", 0.001, 1.0, "largest rate of change of the scale l")
+    scale_min: float = param(0.3, "-", 0.05, 1.0, "smallest scale an operator may ask for")
+    scale_max: float = param(3.0, "-", 1.0, 20.0, "largest scale an operator may ask for")
+    body_margin_m: float = param(0.5, "m", 0.0, 20.0, "added to farthest slot + hull radius for the DWA's one-vessel radius")
+    rim_speed_fraction: float = param(0.9, "-", 0.1, 1.0, "outermost slot speed bound, as a fraction of a vessel's top speed")
+    assignment: str = param("optimal", "-", None, None,
+                            "vessel-to-slot assignment at start and shape change: optimal (least squared distance) "
+                            "or fixed (vessel i to slot i, the paper)", choices=("optimal", "fixed"))
+
+
+@dataclass(frozen=True)
+class GsConfig:
+    """Everything fixed about a mission, as the ground station needs it."""
+
+    shapes: Mapping[str, Shape]
+    path: Path
+    reference: ReferenceParams = field(default_factory=ReferenceParams)
+    formation: FormationParams = field(default_factory=FormationParams)
+    leader: LeaderParams = field(default_factory=LeaderParams)
+    limits: VesselLimits = field(default_factory=VesselLimits)
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
+    dwa: Any = None  # groundstation.dwa.DwaParams for a goal path
+
+
+@dataclass(frozen=True)
+class GsState:
+    """What the ground station carries from tick to tick."""
+
+    time_s: float
+    mission: MissionState
+    ref: ReferenceState
+    shape_name: str
+    shape_version: int
+    formations: Mapping[int, ShapeAnnouncement]   # every announced version (shape + assignment)
+    scale: float
+    scale_target: float
+    scale_rate_1_s: float = 0.0
+    goal: Any = None           # groundstation.goal_guidance.GoalState for a goal path
+    reached_time_s: float | None = None
+    status: str = "moving"
+    reason: str = ""
+
+
+def gs_init(cfg: GsConfig, shape_name: str, scale: float) -> GsState:
+    """Initial state, with the shape and scale checked against eq. (11)."""
+    shape = cfg.shapes[shape_name]
+    check_shape(shape, cfg.leader.r0_m)
+    _check_scale(cfg, scale)
+    goal = None
+    if isinstance(cfg.path, GoalPath):
+        from groundstation.goal_guidance import goal_init
+        goal = goal_init(cfg, cfg.path, shape, scale)
+    identity = tuple(range(len(shape.slots)))
+    return GsState(0.0, MissionState.IDLE, path_start(cfg.path), shape_name, 0,
+                   {0: ShapeAnnouncement(0, shape, identity)}, scale, scale, goal=goal)
+
+
+def current(state: GsState) -> ShapeAnnouncement:
+    """The announcement in force."""
+    return state.formations[state.shape_version]
+
+
+def _announce(state: GsState, cfg: GsConfig, name: str, shape: Shape, hull_xy: Sequence[XY] | None) -> GsState:
+    """A new version of the formation: shape, and the assignment for where the hulls are."""
+    assignment = current(state).assignment
+    if cfg.formation.assignment == "optimal":
+        if hull_xy is None or len(hull_xy) != len(shape.slots):
+            raise FormationError("optimal slot assignment needs every vessel's position")
+        frame = frame_of(state)
+        points = [slot_target(frame, s) for s in shape.slots]
+        assignment = assign_slots(hull_xy, [(p.x_m, p.y_m) for p in points])
+    version = state.shape_version + 1
+    formations = dict(state.formations)
+    formations[version] = ShapeAnnouncement(version, shape, assignment)
+    return replace(state, shape_name=name, shape_version=version, formations=formations)
+
+
+def start_mission(state: GsState, cfg: GsConfig, hull_xy: Sequence[XY] | None) -> GsState:
+    """Assign the slots for where the vessels are (optimal assignment) and start."""
+    if cfg.formation.assignment == "optimal":
+        state = _announce(state, cfg, state.shape_name, current(state).shape, hull_xy)
+    return replace(state, mission=MissionState.RUNNING)
+
+
+def _check_scale(cfg: GsConfig, scale: float) -> None:
+    f = cfg.formation
+    check_scale(scale, cfg.leader.r0_m, cfg.leader.r0_min_m, f.scale_min, f.scale_max)
+
+
+def request_shape(state: GsState, cfg: GsConfig, name: str, hull_xy: Sequence[XY] | None = None) -> GsState:
+    """Switch to a named shape (a new version); FormationError if refused."""
+    if name not in cfg.shapes:
+        known = ", ".join(sorted(cfg.shapes))
+        raise FormationError(f"unknown shape {name!r} (known: {known})")
+    shape = cfg.shapes[name]
+    n = len(current(state).shape.slots)
+    if len(shape.slots) != n:
+        raise FormationError(f"shape {name!r} has {len(shape.slots)} slots, the fleet has {n}")
+    check_shape(shape, cfg.leader.r0_m)
+    return _announce(state, cfg, name, shape, hull_xy)
+
+
+def request_scale(state: GsState, cfg: GsConfig, scale: float) -> GsState:
+    """Ramp to a new scale at the configured rate; FormationError if refused."""
+    _check_scale(cfg, scale)
+    return replace(state, scale_target=float(scale))
+
+
+def set_mission(state: GsState, mission: MissionState) -> GsState:
+    """Start, hold, resume, abort or end the mission."""
+    return replace(state, mission=mission)
+
+
+def frame_of(state: GsState) -> StructureFrame:
+    """The virtual structure's frame as broadcast."""
+    r = state.ref
+    return StructureFrame(r.x_m, r.y_m, r.vx_m_s, r.vy_m_s, r.ax_m_s2, r.ay_m_s2, r.heading_rad,
+                          r.heading_rate_rad_s, r.heading_accel_rad_s2, state.scale, state.scale_rate_1_s, 0.0)
+
+
+def gs_step(state: GsState, cfg: GsConfig, dt_s: float) -> tuple[GsState, StructureBroadcast, ShapeAnnouncement]:
+    """Advance the ground station by dt; return the broadcast and the current shape."""
+    t = state.time_s + dt_s
+    ref, goal, status, reason = state.ref, state.goal, state.status, state.reason
+    if state.mission == MissionState.RUNNING:
+        if goal is not None:
+            from groundstation.goal_guidance import goal_step
+            shape = current(state).shape
+            goal, ref, status, reason = goal_step(goal, ref, cfg, shape, state.scale, t, dt_s)
+        else:
+            ref = reference_step(ref, cfg.path, cfg.reference, dt_s)
+            status = "reached" if ref.done else "moving"
+    else:
+        # hold the reference where it is (nothing moves unless RUNNING)
+        ref = ReferenceState(ref.x_m, ref.y_m, heading_rad=ref.heading_rad, waypoint=ref.waypoint,
+                             done=ref.done, path_length_m=ref.path_length_m)
+    reached = state.reached_time_s
+    if reached is None and status == "reached":
+        reached = t
+    # scale ramp toward its target at the configured rate
+    diff = state.scale_target - state.scale
+    step = cfg.formation.scale_rate_1_s * dt_s
+    if abs(diff) <= step:
+        scale, rate = state.scale_target, (diff / dt_s if dt_s > 0 else 0.0)
+    else:
+        rate = math.copysign(cfg.formation.scale_rate_1_s, diff)
+        scale = state.scale + rate * dt_s
+    if abs(diff) <= 1e-12:
+        rate = 0.0
+    new = replace(state, time_s=t, ref=ref, goal=goal, status=status, reason=reason, scale=scale,
+                  scale_rate_1_s=rate, reached_time_s=reached)
+    bc = StructureBroadcast(t, new.mission, new.shape_version, frame_of(new))
+    return new, bc, current(new)

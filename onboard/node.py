@@ -1,0 +1,193 @@
+"""One tick of the onboard process, as a pure function.
+
+Inputs: the latest structure broadcast (with the local time it arrived), the
+shapes this vessel knows, the latest state of each neighbour, and the hull's
+own fix.  Output: the new node state, the command for the autopilot and the
+VesselState to publish.  The real process (sockets, clock) and the lockstep
+simulator both call :func:`node_step`.
+
+Safe outputs: without a fresh fix, without a fresh broadcast, without the
+broadcast's shape, or while the mission is not RUNNING, the command is zero
+and the leader is re-seeded on the hull, so a later start (or a restart of
+this process) rejoins without a jump.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+from onboard.hull_safety import SafetyParams, limit_speed
+from onboard.tracking import ZERO_COMMAND, TrackCommand, TrackingParams, TrackingState, TrackTarget, track
+from onboard.virtual_leader import LeaderParams, LeaderState, leader_step
+from usv_common.geometry import finite
+from usv_common.messages import Health, MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
+from usv_common.params import param
+from usv_common.vessel import VesselLimits
+from usv_common.virtual_structure import StructureFrame, slot_target
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    """Timeouts of the onboard loop."""
+
+    rate_hz: float = param(20.0, "Hz", 1.0, 200.0, "control loop rate")
+    broadcast_timeout_s: float = param(1.0, "s", 0.05, 30.0, "hold when the structure broadcast is older than this")
+    fix_timeout_s: float = param(1.0, "s", 0.05, 30.0, "stop commanding when the own position fix is older than this")
+    neighbour_timeout_s: float = param(5.0, "s", 0.1, 120.0, "ignore a neighbour's state older than this")
+
+
+@dataclass(frozen=True)
+class HullFix:
+    """The vessel's own position in the fleet frame and when it was measured (local clock)."""
+
+    time_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_m_s: float
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Everything fixed about one onboard node."""
+
+    vessel: int   # index in the fleet (system id - 1); the slot comes from the announcement
+    limits: VesselLimits = field(default_factory=VesselLimits)
+    leader: LeaderParams = field(default_factory=LeaderParams)
+    tracking: TrackingParams = field(default_factory=TrackingParams)
+    node: NodeParams = field(default_factory=NodeParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
+
+
+@dataclass(frozen=True)
+class NodeState:
+    """What the node carries from tick to tick."""
+
+    leader: LeaderState | None = None
+    tracking: TrackingState = TrackingState()
+    target_xy: tuple[float, float] | None = None   # last structure point (for status)
+
+
+@dataclass(frozen=True)
+class NodeOutput:
+    """Command for the autopilot, state to publish, and whether we are actively steering."""
+
+    command: TrackCommand
+    state_msg: VesselState
+    active: bool
+
+
+def advance_frame(frame: StructureFrame, dt_s: float) -> StructureFrame:
+    """Extrapolate the structure frame by dt (the broadcast's age) at constant rates."""
+    if dt_s <= 0.0:
+        return frame
+    h = 0.5 * dt_s * dt_s
+    return StructureFrame(
+        x_m=frame.x_m + frame.vx_m_s * dt_s + frame.ax_m_s2 * h,
+        y_m=frame.y_m + frame.vy_m_s * dt_s + frame.ay_m_s2 * h,
+        vx_m_s=frame.vx_m_s + frame.ax_m_s2 * dt_s,
+        vy_m_s=frame.vy_m_s + frame.ay_m_s2 * dt_s,
+        ax_m_s2=frame.ax_m_s2, ay_m_s2=frame.ay_m_s2,
+        heading_rad=frame.heading_rad + frame.heading_rate_rad_s * dt_s + frame.heading_accel_rad_s2 * h,
+        heading_rate_rad_s=frame.heading_rate_rad_s + frame.heading_accel_rad_s2 * dt_s,
+        heading_accel_rad_s2=frame.heading_accel_rad_s2,
+        scale=frame.scale + frame.scale_rate_1_s * dt_s,
+        scale_rate_1_s=frame.scale_rate_1_s,
+        scale_accel_1_s2=frame.scale_accel_1_s2,
+    )
+
+
+def _frame_finite(f: StructureFrame) -> bool:
+    return finite(f.x_m, f.y_m, f.vx_m_s, f.vy_m_s, f.ax_m_s2, f.ay_m_s2, f.heading_rad,
+                  f.heading_rate_rad_s, f.heading_accel_rad_s2, f.scale, f.scale_rate_1_s,
+                  f.scale_accel_1_s2) and f.scale > 0.0
+
+
+def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
+              fix: HullFix | None,
+              broadcast: StructureBroadcast | None, broadcast_rx_s: float,
+              formations: Mapping[int, ShapeAnnouncement],
+              neighbours: Sequence[VesselState], neighbours_rx_s: Sequence[float]) -> tuple[NodeState, NodeOutput]:
+    """Advance the node by one tick of dt at local time now_s.
+
+    formations: the shape announcements this vessel knows, by version.
+    neighbours / neighbours_rx_s: the latest state of each other vessel and the
+    local time it arrived (this vessel's own state is skipped if present).
+    """
+    health = 0
+    fix_ok = (fix is not None and finite(fix.x_m, fix.y_m, fix.yaw_rad, fix.speed_m_s, fix.time_s)
+              and now_s - fix.time_s <= cfg.node.fix_timeout_s)
+    if not fix_ok:
+        health |= Health.NO_FIX
+    bc_ok = broadcast is not None and now_s - broadcast_rx_s <= cfg.node.broadcast_timeout_s
+    if not bc_ok:
+        health |= Health.NO_BROADCAST
+    elif not _frame_finite(broadcast.frame):  # type: ignore[union-attr]
+        bc_ok = False
+        health |= Health.BAD_INPUT
+    ann = formations.get(broadcast.shape_version) if bc_ok and broadcast is not None else None
+    slot = ann.slot_of(cfg.vessel) if ann is not None else None
+    shape = ann.shape if ann is not None else None
+    if bc_ok and (shape is None or slot is None or not 0 <= slot < len(shape.slots)):
+        health |= Health.NO_SHAPE
+        shape = None
+    slot_i = -1 if slot is None else slot
+    mission = broadcast.mission if bc_ok and broadcast is not None else MissionState.IDLE
+    version = broadcast.shape_version if broadcast is not None else -1
+
+    if fix is None or not fix_ok:
+        # nothing to steer by: stop commanding, forget the leader (re-seed later)
+        msg = VesselState(now_s, cfg.vessel, slot_i, math.nan, math.nan, 0.0, 0.0, math.nan, math.nan,
+                          math.nan, 0.0, int(health), version)
+        return NodeState(None, TrackingState(0.0, -1), None), NodeOutput(ZERO_COMMAND, msg, False)
+
+    hx, hy = fix.x_m, fix.y_m
+    hvx = fix.speed_m_s * math.cos(fix.yaw_rad)
+    hvy = fix.speed_m_s * math.sin(fix.yaw_rad)
+    active = bc_ok and shape is not None and mission == MissionState.RUNNING
+    if not active or broadcast is None or shape is None:
+        leader = LeaderState(hx, hy, hvx, hvy)
+        msg = VesselState(now_s, cfg.vessel, slot_i, hx, hy, hvx, hvy, hx, hy, fix.yaw_rad, fix.speed_m_s,
+                          int(health), version)
+        return NodeState(leader, TrackingState(0.0, int(mission)), None), NodeOutput(ZERO_COMMAND, msg, False)
+
+    frame = advance_frame(broadcast.frame, now_s - broadcast_rx_s)
+    target = slot_target(frame, shape.slots[slot_i])
+    leader = state.leader if state.leader is not None else LeaderState(hx, hy, hvx, hvy)
+    r0_eff = cfg.leader.r0_m * frame.scale
+    # farther neighbours cannot act this tick
+    reach = max(r0_eff + cfg.leader.leash_m + 1.0, cfg.safety.range_m if cfg.safety.enabled else 0.0)
+    n_leaders: list[tuple[float, float]] = []
+    n_hulls: list[tuple[float, float]] = []
+    n_motion: list[tuple[float, float, float, float]] = []
+    timeout = cfg.node.neighbour_timeout_s
+    for nb, rx in zip(neighbours, neighbours_rx_s):
+        if nb.vessel == cfg.vessel or now_s - rx > timeout:
+            continue
+        if abs(nb.hull_x_m - hx) > reach or abs(nb.hull_y_m - hy) > reach:
+            continue
+        if finite(nb.leader_x_m, nb.leader_y_m):
+            n_leaders.append((nb.leader_x_m, nb.leader_y_m))
+        if finite(nb.hull_x_m, nb.hull_y_m):
+            n_hulls.append((nb.hull_x_m, nb.hull_y_m))
+            if finite(nb.yaw_rad, nb.speed_m_s):
+                n_motion.append((nb.hull_x_m, nb.hull_y_m, nb.speed_m_s * math.cos(nb.yaw_rad),
+                                 nb.speed_m_s * math.sin(nb.yaw_rad)))
+            else:
+                n_motion.append((nb.hull_x_m, nb.hull_y_m, 0.0, 0.0))
+    now = leader  # the leader at now_s
+    leader = leader_step(leader, target, n_leaders, (hx, hy), (hvx, hvy), n_hulls, r0_eff, cfg.leader, dt_s)
+    speed = math.hypot(leader.vx_m_s, leader.vy_m_s)
+    heading = math.atan2(leader.vy_m_s, leader.vx_m_s) if speed > 0.05 else frame.heading_rad
+    # track where the leader is now (the hull's pose is of now), moving as it will over this tick
+    tt = TrackTarget(now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s, leader.ax_m_s2, leader.ay_m_s2, heading)
+    tstate, cmd = track(state.tracking, hx, hy, fix.yaw_rad, tt, int(mission), cfg.limits, cfg.tracking, dt_s)
+    safe_speed = limit_speed(cmd.speed_m_s, hx, hy, fix.yaw_rad, n_motion, cfg.safety)
+    if safe_speed != cmd.speed_m_s:
+        cmd = TrackCommand(safe_speed, cmd.yaw_rate_rad_s, cmd.saturated)
+    if cmd.saturated:
+        health |= Health.SATURATED
+    msg = VesselState(now_s, cfg.vessel, slot_i, now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s,
+                      hx, hy, fix.yaw_rad, fix.speed_m_s, int(health), version)
+    return NodeState(leader, tstate, (target.x_m, target.y_m)), NodeOutput(cmd, msg, True)

@@ -1,0 +1,129 @@
+"""Parameters declared once, with unit, range, default and meaning.
+
+A parameter group is a frozen dataclass whose fields carry metadata
+``{"unit", "min", "max", "doc"}`` (and optionally ``"choices"``), in the spirit
+of PX4's ``module.yaml``.  :func:`param` builds such a field.  The loader
+:func:`build` takes a YAML mapping, refuses unknown keys, wrong types and
+out-of-range values with the file, the key and the allowed range, and
+returns the frozen group.
+
+The same metadata convention is used by ``sim_vehicle`` (which may not import
+this package) so one loader validates every group.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from typing import Any, Mapping, TypeVar
+
+from usv_common.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def param(
+    default: Any,
+    unit: str,
+    lo: float | None,
+    hi: float | None,
+    doc: str,
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    """Declare one parameter: default, unit, inclusive range [lo, hi], meaning."""
+    meta: dict[str, Any] = {"unit": unit, "min": lo, "max": hi, "doc": doc}
+    if choices is not None:
+        meta["choices"] = choices
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _range_text(meta: Mapping[str, Any]) -> str:
+    if "choices" in meta:
+        return "one of " + ", ".join(repr(c) for c in meta["choices"])
+    lo, hi = meta.get("min"), meta.get("max")
+    unit = meta.get("unit", "")
+    unit_txt = f" {unit}" if unit and unit != "-" else ""
+    if lo is not None and hi is not None:
+        return f"[{lo}, {hi}]{unit_txt}"
+    if lo is not None:
+        return f">= {lo}{unit_txt}"
+    if hi is not None:
+        return f"<= {hi}{unit_txt}"
+    return "any value"
+
+
+def check_value(cls: type, name: str, value: Any, source: str, key: str) -> Any:
+    """Check one value against the declaration of ``cls.name``; return it coerced."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    f = fields[name]
+    meta = f.metadata
+    typ = _field_types(cls)[name]
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(source, key, f"expected true or false, got {value!r}")
+        return value
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(source, key, f"expected an integer in {_range_text(meta)}, got {value!r}")
+    elif typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(source, key, f"expected a number in {_range_text(meta)}, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(source, key, f"expected a finite number in {_range_text(meta)}, got {value!r}")
+    elif typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(source, key, f"expected a string ({_range_text(meta)}), got {value!r}")
+        choices = meta.get("choices")
+        if choices is not None and value not in choices:
+            raise ConfigError(source, key, f"expected {_range_text(meta)}, got {value!r}")
+        return value
+    else:  # pragma: no cover - declarations are ours
+        raise TypeError(f"{cls.__name__}.{name}: unsupported parameter type {typ!r}")
+    lo, hi = meta.get("min"), meta.get("max")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(source, key, f"{value!r} is out of range, allowed {_range_text(meta)}")
+    return value
+
+
+def build(cls: type[T], mapping: Mapping[str, Any] | None, source: str = "<defaults>",
+          section: str = "", base: T | None = None) -> T:
+    """Return ``cls`` with the defaults (or ``base``) overridden by ``mapping``.
+
+    Raises ConfigError naming ``source`` and ``section.key`` for an unknown key,
+    a wrong type or a value outside the declared range.
+    """
+    mapping = {} if mapping is None else mapping
+    prefix = f"{section}." if section else ""
+    if not isinstance(mapping, Mapping):
+        raise ConfigError(source, section, f"expected a mapping of parameters, got {type(mapping).__name__}")
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    values: dict[str, Any] = {}
+    for key, value in mapping.items():
+        if key not in names:
+            allowed = ", ".join(sorted(names))
+            raise ConfigError(source, f"{prefix}{key}", f"unknown key (allowed: {allowed})")
+        values[key] = check_value(cls, key, value, source, f"{prefix}{key}")
+    obj = dataclasses.replace(base, **values) if base is not None else cls(**values)  # type: ignore[type-var]
+    check = getattr(obj, "check", None)
+    if callable(check):
+        try:
+            check()
+        except ValueError as exc:
+            raise ConfigError(source, section, str(exc)) from None
+    return obj
+
+
+def describe(cls: type) -> list[tuple[str, str, str, str, str]]:
+    """Rows (name, unit, range, default, meaning) for documentation and --help."""
+    rows = []
+    types = _field_types(cls)
+    for f in dataclasses.fields(cls):
+        meta = f.metadata
+        rng = "true or false" if types[f.name] is bool else _range_text(meta)
+        rows.append((f.name, str(meta.get("unit", "")), rng, repr(f.default), str(meta.get("doc", ""))))
+    return rows
