@@ -158,6 +158,138 @@ def cmd_params(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    import signal
+    from pathlib import Path
+
+    from groundstation.process import GroundStation
+    from groundstation.scenario import load_scenario
+    from usv_common.clock import MonotonicClock, ScaledClock
+    from usv_common.mavlink.fleet_link import FleetSocket
+    from usv_common.mavlink.tlog import TlogWriter
+
+    sc = load_scenario(args.mission, args.setting)
+    if not args.speedup > 0:
+        print("usv-gs run: --speedup must be > 0", file=sys.stderr)
+        return EXIT_USAGE
+    run_dir = Path(args.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _file_log(run_dir / "groundstation.log")
+    try:
+        fleet = FleetSocket(args.fleet)
+    except OSError as exc:
+        print(f"usv-gs run: cannot open the fleet link {args.fleet}: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    tlog = TlogWriter(args.tlog or run_dir / "mission.tlog")
+    # the mission beside its record, so `usv-gs metrics RUN/mission.tlog` can judge it alone
+    (run_dir / "scenario.yaml").write_text(Path(args.mission).read_text())
+    print(f"usv-gs fleet {fleet.address}", flush=True)
+    clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    status = (lambda line: print(line, flush=True)) if not args.quiet else None
+    gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status)
+    try:
+        result = gs.run(lambda: stop["flag"])
+    finally:
+        tlog.close()
+        fleet.close()
+    c = gs.counters
+    print(f"usv-gs result {result or 'stopped'} broadcasts {c.broadcasts} broadcast_bytes {c.broadcast_bytes} "
+          f"forwarded_bytes {c.forwarded_bytes} announce_bytes {c.announce_bytes} rejected {sum(c.rejected.values())}",
+          flush=True)
+    return EXIT_OK if result == "completed" else EXIT_FAIL
+
+
+def cmd_metrics(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from groundstation.scenario import load_scenario
+    from groundstation.tlog_metrics import metrics_from_tlog
+
+    tlog = Path(args.tlog)
+    scenario = Path(args.scenario) if args.scenario else tlog.parent / "scenario.yaml"
+    if not scenario.exists():
+        print(f"usv-gs metrics: no scenario beside {tlog}; give it with --scenario", file=sys.stderr)
+        return EXIT_USAGE
+    sc = load_scenario(scenario, args.setting)
+    try:
+        m = metrics_from_tlog(tlog, sc)
+    except (OSError, ValueError) as exc:
+        print(f"usv-gs metrics: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    for line in summary_lines(m):
+        print(line)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(m, fh, indent=2)
+            fh.write("\n")
+    return EXIT_OK
+
+
+def _metrics_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("tlog", help="a mission tlog (from usv-gs run or usv-sitl)")
+    p.add_argument("--scenario", default=None, help="the mission file (default: scenario.yaml beside the tlog)")
+    p.add_argument("--setting", choices=("default", "paper"), default=None, help="the setting the run used")
+    p.add_argument("--json", metavar="FILE", default=None, help="write the metrics as JSON to FILE")
+
+
+def cmd_tlogdump(args: argparse.Namespace) -> int:
+    """pymavlink's mavlogdump.py with the fleet dialect registered (nothing written to site-packages)."""
+    import os
+    import runpy
+
+    from usv_common.mavlink.dialect import register_with_pymavlink
+
+    os.environ["MAVLINK20"] = "1"
+    name = register_with_pymavlink()
+    argv = ["mavlogdump.py", "--dialect", name] + list(args.mavlogdump_args) + [args.tlog]
+    old = sys.argv
+    sys.argv = argv
+    try:
+        runpy.run_module("pymavlink.tools.mavlogdump", run_name="__main__")
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    finally:
+        sys.argv = old
+    return EXIT_OK
+
+
+def _tlogdump_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("tlog", help="a tlog to print")
+    p.add_argument("mavlogdump_args", nargs=argparse.REMAINDER,
+                   help="options passed to mavlogdump.py, e.g. --types USV_STATE (put them after the file)")
+
+
+def _file_log(path: object) -> None:
+    fh = logging.FileHandler(str(path))
+    fh.setLevel(logging.INFO)
+    fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.addHandler(fh)
+    if root.level > logging.INFO:
+        for h in root.handlers:
+            if h is not fh and h.level == logging.NOTSET:
+                h.setLevel(root.level)
+        root.setLevel(logging.INFO)
+
+
+def _run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", help="mission or scenario YAML (its mission part is used)")
+    p.add_argument("--fleet", default="udpin:127.0.0.1:14600",
+                   help="fleet link to bind (udpin:HOST:PORT; port 0 lets the OS choose and prints it)")
+    p.add_argument("--setting", choices=("default", "paper"), default=None, help="override the file's setting")
+    p.add_argument("--speedup", type=float, default=1.0, help="SITL only: run the clock S times faster (same S for every process)")
+    p.add_argument("--run-dir", default="runs/gs", help="folder for the log and the tlog")
+    p.add_argument("--tlog", default=None, help="tlog path (default RUN_DIR/mission.tlog)")
+    p.add_argument("--wait-timeout", type=float, default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
+
+
 Command = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
 
 
@@ -175,10 +307,16 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 COMMANDS: list[Command] = [
     ("simulate", _simulate_args, cmd_simulate),
     ("params", lambda p: None, cmd_params),
+    ("run", _run_args, cmd_run),
+    ("metrics", _metrics_args, cmd_metrics),
+    ("tlogdump", _tlogdump_args, cmd_tlogdump),
 ]
 HELP = {
     "simulate": "run a scenario in the lockstep simulator and report its metrics",
     "params": "print every parameter with its unit, range, default and meaning (Markdown)",
+    "run": "run a mission over the fleet link (MAVLink over UDP), recording a tlog",
+    "metrics": "compute the metrics of a recorded mission from its tlog",
+    "tlogdump": "print a tlog with pymavlink's mavlogdump.py, decoding the fleet's own messages",
 }
 
 

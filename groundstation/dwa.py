@@ -89,7 +89,7 @@ class DwaParams:
     plan_period_s: float = param(0.1, "s", 0.01, 2.0, "dt of the dynamic window (eq. 17): the planning period")
     alpha: float = param(1.0, "-", 0.0, 10.0, "weight of the goal term (goal distance or heading)")
     beta: float = param(0.8, "-", 0.0, 10.0, "weight of the clearance term")
-    gamma: float = param(0.2, "-", 0.0, 10.0, "weight of the velocity term")
+    gamma: float = param(0.5, "-", 0.0, 10.0, "weight of the velocity term")
     goal_span_floor_m: float = param(1.0, "m", 0.0, 100.0,
                                      "sigma: the goal-distance term's span is floored at this (0: pure min-max)")
     heading_span_floor_rad: float = param(0.3, "rad", 0.0, 3.2,
@@ -99,7 +99,7 @@ class DwaParams:
     inflation_m: float = param(1.0, "m", 0.0, 20.0,
                                "clearance margin scored beyond body + obstacle radius")
     moving_margin_s: float = param(2.0, "s", 0.0, 30.0,
-                                   "a moving obstacle's radius grows by its speed times this (prediction doubt)")
+                                   "a moving obstacle also occupies where it will be this much later")
     margin_gain: float = param(3.0, "-", 1.0, 100.0,
                                "slope of the clearance term inside the inflation margin, relative to outside")
     clearance_cap_m: float = param(3.0, "m", 0.1, 50.0,
@@ -113,6 +113,10 @@ class DwaParams:
                                "navigator: after a change of turn side, prefer it for this long")
     static_speed_m_s: float = param(0.05, "m/s", 0.0, 5.0,
                                     "navigator: obstacles slower than this are static (routed around)")
+    encounter_lookahead_s: float = param(30.0, "s", 0.0, 300.0,
+                                         "navigator: a moving obstacle whose closest approach to the straight "
+                                         "run to the subgoal is within this and too close is passed astern "
+                                         "(0: off)")
     route_margin_m: float = param(0.5, "m", 0.0, 20.0,
                                   "navigator: route clearance beyond body radius + inflation")
     route_polygon_sides: int = param(16, "-", 6, 64, "navigator: sides of the polygon around each circle")
@@ -268,79 +272,112 @@ def check_inputs(state: DwaState, goal_xy: tuple[float, float], obstacles: np.nd
     return obs
 
 
-def effective_obstacles(obstacles: np.ndarray, params: DwaParams) -> np.ndarray:
-    """Obstacles (K, 5) with each radius grown by moving_margin_s times its speed."""
-    if len(obstacles) == 0:
-        return obstacles
-    out = obstacles.copy()
-    vx = obstacles[:, 3]
-    vy = obstacles[:, 4]
-    out[:, 2] = obstacles[:, 2] + params.moving_margin_s * np.sqrt(vx * vx + vy * vy)
-    return out
+def _edge_distance(px: np.ndarray, py: np.ndarray, ox: np.ndarray, oy: np.ndarray,
+                   sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
+    """Distance (m) from points p to the segments o -> o + s (broadcast arrays).
+
+    A static obstacle has s = 0 and this is the distance to its centre.
+    """
+    ddx = px - ox
+    ddy = py - oy
+    ss = sx * sx + sy * sy
+    safe = np.where(ss > 0.0, ss, 1.0)
+    u = np.where(ss > 0.0, (ddx * sx + ddy * sy) / safe, 0.0)
+    u = np.minimum(np.maximum(u, 0.0), 1.0)
+    ex = ddx - u * sx
+    ey = ddy - u * sy
+    return np.sqrt(ex * ex + ey * ey)
 
 
 def point_clearance(x_m: float, y_m: float, obstacles: np.ndarray, body_radius_m: float,
-                    saturation_m: float) -> float:
+                    saturation_m: float, moving_margin_s: float = 0.0) -> float:
     """Clearance (m) of the body at (x, y) now, saturated. obstacles (K, 5)."""
     if len(obstacles) == 0:
         return saturation_m
-    dx = x_m - obstacles[:, 0]
-    dy = y_m - obstacles[:, 1]
-    c = np.sqrt(dx * dx + dy * dy) - obstacles[:, 2] - body_radius_m
+    d = _edge_distance(np.float64(x_m), np.float64(y_m), obstacles[:, 0], obstacles[:, 1],
+                       obstacles[:, 3] * moving_margin_s, obstacles[:, 4] * moving_margin_s)
+    c = (d - obstacles[:, 2]) - body_radius_m
     return float(min(saturation_m, float(c.min())))
 
 
 def _rollout(state: DwaState, v: np.ndarray, w: np.ndarray, n: int, dt: float
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (15) for every (v, w) pair. v (V,), w (W,) -> x, y of shape (V, W, n) and end yaw (W,).
+    """Eq. (15) for every (v, w) pair. v (V,), w (W,) -> x, y of shape (n, V * W) and end yaw (W,).
 
-    The sums run in the same order as the loop reference (cumsum), so both
-    get the same positions.
+    Sample s = i * W + j pairs v[i] with w[j].  With v constant along a
+    trajectory, x_k = x_0 + (v dt) * sum_{j<k} cos(yaw_j): the sums of cos and
+    sin depend on w only (shape (n, W)); the loop reference computes the
+    same expression, in the same order, so both get the same positions.
     """
-    nw = len(w)
-    inc = np.empty((nw, n))
-    inc[:, 0] = state.yaw_rad
-    inc[:, 1:] = (w * dt)[:, None]
-    yaw = np.cumsum(inc, axis=1)                       # (W, n): yaw before each step
-    yaw_end = yaw[:, -1] + w * dt                      # (W,)
-    vdt = (v * dt)[:, None, None]                      # (V, 1, 1)
-    dx = vdt * np.cos(yaw)[None, :, :]                 # (V, W, n)
-    dy = vdt * np.sin(yaw)[None, :, :]
-    dx[:, :, 0] += state.x_m
-    dy[:, :, 0] += state.y_m
-    return np.cumsum(dx, axis=2), np.cumsum(dy, axis=2), yaw_end
+    nv, nw = len(v), len(w)
+    inc = np.empty((n, nw))
+    inc[0] = state.yaw_rad
+    inc[1:] = w * dt
+    yaw = np.cumsum(inc, axis=0)                       # (n, W): yaw before each step
+    yaw_end = yaw[-1] + w * dt                         # (W,)
+    sum_cos = np.cumsum(np.cos(yaw), axis=0)           # (n, W)
+    sum_sin = np.cumsum(np.sin(yaw), axis=0)
+    # Laid out as (n, S) with S innermost: numpy is fast on long inner loops.
+    # In place: fresh large temporaries cost page faults that dominate the arithmetic.
+    vdt = np.repeat(v * dt, nw)[None, :]               # (1, S)
+    x = np.tile(sum_cos, (1, nv))                      # (n, S)
+    y = np.tile(sum_sin, (1, nv))
+    np.multiply(vdt, x, out=x)
+    np.multiply(vdt, y, out=y)
+    x += state.x_m
+    y += state.y_m
+    return x, y, yaw_end
 
 
 def _clearance(x: np.ndarray, y: np.ndarray, obstacles: np.ndarray, body_radius_m: float,
-               saturation_m: float, dt: float) -> np.ndarray:
-    """Trajectory clearance (m), saturated. x, y (S, n); obstacles (K, 5) -> (S,)."""
-    s, n = x.shape
+               saturation_m: float, dt: float, moving_margin_s: float) -> np.ndarray:
+    """Trajectory clearance (m), saturated. x, y (n, S); obstacles (K, 5) -> (S,).
+
+    Obstacles move at constant velocity; a moving one is the capsule swept by
+    its circle from where it is at each step to moving_margin_s later.
+    """
+    n, s = x.shape
     out = np.full(s, saturation_m)
     if len(obstacles) == 0:
         return out
-    t = dt * np.arange(1, n + 1)                                   # (n,)
-    ox = obstacles[:, 0][None, :] + obstacles[:, 3][None, :] * t[:, None]   # (n, K)
-    oy = obstacles[:, 1][None, :] + obstacles[:, 4][None, :] * t[:, None]
-    ddx = x[:, :, None] - ox[None, :, :]                          # (S, n, K)
-    ddy = y[:, :, None] - oy[None, :, :]
-    d2 = (ddx * ddx + ddy * ddy).min(axis=1)                      # (S, K): sqrt is monotone
-    c = (np.sqrt(d2) - obstacles[:, 2][None, :]) - body_radius_m
-    return np.minimum(out, c.min(axis=1))
+    t = dt * np.arange(1, n + 1)                                            # (n,)
+    moving = (obstacles[:, 3] != 0.0) | (obstacles[:, 4] != 0.0)
+    for group, is_moving in ((obstacles[~moving], False), (obstacles[moving], True)):
+        if len(group) == 0:
+            continue
+        # Laid out as (K, n, S), samples innermost.
+        ox = (group[:, 0][:, None] + group[:, 3][:, None] * t[None, :])[:, :, None]   # (K, n, 1)
+        oy = (group[:, 1][:, None] + group[:, 4][:, None] * t[None, :])[:, :, None]
+        if is_moving and moving_margin_s > 0.0:
+            sx = (group[:, 3] * moving_margin_s)[:, None, None]
+            sy = (group[:, 4] * moving_margin_s)[:, None, None]
+            d_min = _edge_distance(x[None], y[None], ox, oy, sx, sy).min(axis=1)        # (K, S)
+        else:
+            ddx = x[None] - ox                                                          # (K, n, S)
+            ddy = y[None] - oy
+            np.multiply(ddx, ddx, out=ddx)
+            np.multiply(ddy, ddy, out=ddy)
+            np.add(ddx, ddy, out=ddx)
+            d_min = np.sqrt(ddx.min(axis=1))                       # sqrt is monotone
+        c = (d_min - group[:, 2][:, None]) - body_radius_m
+        out = np.minimum(out, c.min(axis=0))
+    return out
 
 
 def _prune(state: DwaState, obstacles: np.ndarray, reach_m_s: float, horizon_s: float,
-           body_radius_m: float, saturation_m: float) -> np.ndarray:
+           body_radius_m: float, saturation_m: float, moving_margin_s: float) -> np.ndarray:
     """Drop obstacles that cannot come within saturation_m of any trajectory (exact bound).
 
     Every predicted point lies within reach_m_s * t of the start, and an
-    obstacle within |v_obs| * t of where it is.
+    obstacle's capsule within |v_obs| * (t + moving_margin_s) of where it is.
     """
     if len(obstacles) == 0:
         return obstacles
     dx = obstacles[:, 0] - state.x_m
     dy = obstacles[:, 1] - state.y_m
     dist = np.sqrt(dx * dx + dy * dy)
-    closing = (reach_m_s + np.hypot(obstacles[:, 3], obstacles[:, 4])) * horizon_s
+    speed = np.hypot(obstacles[:, 3], obstacles[:, 4])
+    closing = reach_m_s * horizon_s + speed * (horizon_s + moving_margin_s)
     lower = dist - closing - obstacles[:, 2] - body_radius_m
     return obstacles[lower <= saturation_m + _PRUNE_SLACK_M]
 
@@ -372,7 +409,7 @@ def dwa_evaluate(state: DwaState, goal_xy: tuple[float, float], obstacles: np.nd
                  params: DwaParams, prefer_turn_sign: int = 0) -> DwaEvaluation:
     """Score every sample of the window (no goal-tolerance shortcut). See the module docstring."""
     p = params
-    obs = effective_obstacles(check_inputs(state, goal_xy, obstacles, body_radius_m), p)
+    obs = check_inputs(state, goal_xy, obstacles, body_radius_m)
     gx, gy = float(goal_xy[0]), float(goal_xy[1])
     d_goal = math.sqrt((gx - state.x_m) ** 2 + (gy - state.y_m) ** 2)
     win = dynamic_window(state, d_goal, p)
@@ -382,32 +419,41 @@ def dwa_evaluate(state: DwaState, goal_xy: tuple[float, float], obstacles: np.nd
     v_grid = sample_grid(win.v_lo_m_s, win.v_hi_m_s, p.v_samples)
     w_grid = sample_grid(win.omega_lo_rad_s, win.omega_hi_rad_s, p.omega_samples)
     nv, nw = len(v_grid), len(w_grid)
-    xs, ys, yaw_end_w = _rollout(state, v_grid, w_grid, n, dt)
+    x, y, yaw_end_w = _rollout(state, v_grid, w_grid, n, dt)       # (n, S) each
     s_count = nv * nw
-    x = xs.reshape(s_count, n)
-    y = ys.reshape(s_count, n)
     v = np.repeat(v_grid, nw)
     w = np.tile(w_grid, nv)
 
-    near = _prune(state, obs, float(v_grid.max()), n * dt, body_radius_m, sat)
-    clearance = _clearance(x, y, near, body_radius_m, sat, dt)
+    near = _prune(state, obs, float(v_grid.max()), n * dt, body_radius_m, sat, p.moving_margin_s)
+    clearance = _clearance(x, y, near, body_radius_m, sat, dt, p.moving_margin_s)
 
     rim_ok = v + np.abs(w) * rim_radius_m <= rim_speed_limit_m_s
     safe = (clearance >= 0.0) & (v <= np.sqrt(2.0 * np.maximum(clearance, 0.0) * p.decel_m_s2)) \
         & (np.abs(w) <= np.sqrt(2.0 * np.maximum(clearance, 0.0) * p.yaw_accel_rad_s2))
     admissible = rim_ok & safe
 
-    gdx = x - gx
-    gdy = y - gy
-    d_all = np.sqrt(gdx * gdx + gdy * gdy)                       # (S, n)
-    d_min = d_all.min(axis=1)
-    arrives = d_min <= p.goal_tolerance_m                        # (S,)
+    if d_goal - float(v_grid.max()) * n * dt > p.goal_tolerance_m + _PRUNE_SLACK_M:
+        # No trajectory can reach the goal tolerance: only the end points matter.
+        ex = x[-1] - gx
+        ey = y[-1] - gy
+        d_end = np.sqrt(ex * ex + ey * ey)
+        d_min = d_end
+        arrives = np.zeros(s_count, dtype=bool)
+    else:
+        d2 = x - gx                                              # (n, S), in place
+        gdy = y - gy
+        np.multiply(d2, d2, out=d2)
+        np.multiply(gdy, gdy, out=gdy)
+        np.add(d2, gdy, out=d2)
+        d_min = np.sqrt(d2.min(axis=0))                          # sqrt is monotone
+        d_end = np.sqrt(d2[-1])
+        arrives = d_min <= p.goal_tolerance_m                    # (S,)
     if p.evaluation == "improved":
         # A trajectory that arrives scores its closest approach, any other its end point.
-        goal_term = -np.where(arrives, d_min, d_all[:, -1])
+        goal_term = -np.where(arrives, d_min, d_end)
     else:
         yaw_end = np.tile(yaw_end_w, nv)
-        bearing = np.arctan2(gy - y[:, -1], gx - x[:, -1])
+        bearing = np.arctan2(gy - y[-1], gx - x[-1])
         goal_term = np.where(arrives, math.pi, math.pi - np.abs(_wrap_pi(bearing - yaw_end)))
     excess = clearance - p.inflation_m
     clearance_term = np.where(excess < 0.0, p.margin_gain * excess, excess)
@@ -458,8 +504,8 @@ def dwa_plan(state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarra
     gx, gy = float(goal_xy[0]), float(goal_xy[1])
     d_goal = math.sqrt((gx - state.x_m) ** 2 + (gy - state.y_m) ** 2)
     if d_goal <= params.goal_tolerance_m:
-        c_now = point_clearance(state.x_m, state.y_m, effective_obstacles(obs, params), body_radius_m,
-                                params.saturation_m())
+        c_now = point_clearance(state.x_m, state.y_m, obs, body_radius_m, params.saturation_m(),
+                                params.moving_margin_s)
         return DwaResult(0.0, 0.0, 0, 0, c_now, 0.0, "at_goal")
     ev = dwa_evaluate(state, goal_xy, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s,
                       params, prefer_turn_sign)

@@ -8,18 +8,20 @@ command.  Same scenario and seed give identical results.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from groundstation.scenario import Scenario
-from groundstation.station import frame_of, gs_init, gs_step, request_scale, request_shape, start_mission
+from groundstation.station import current, frame_of, gs_init, gs_step, request_scale, request_shape, start_mission
+from onboard.inbox import GS_SYSID, FleetInbox
 from onboard.node import HullFix, NodeState, advance_frame, node_step
 from sim_vehicle import hull as hullsim
 from usv_common.errors import UsvError
+from usv_common.mavlink.codec import FleetCodec, decode_state
 from usv_common.messages import StructureBroadcast, VesselState
-from usv_common.virtual_structure import slot_target
 
 
 @dataclass
@@ -65,8 +67,28 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     hulls = [hullsim.HullState(x, y, yaw) for x, y, yaw in sc.start_poses(seed)]
     gs = start_mission(gs_init(cfg, sc.shape, sc.scale), cfg, [(h.x_m, h.y_m) for h in hulls])
     nodes = [NodeState() for _ in range(n)]
-    states: list[VesselState] = []
-    rx: list[float] = []
+    # the protocol: every message is encoded and decoded as on the link (each packet decoded once,
+    # as a broadcast radio delivers the same bytes to every receiver)
+    gs_codec = FleetCodec(GS_SYSID, 190)
+    mod = gs_codec.mod
+    vessel_codecs = [FleetCodec(i + 1, 191, mod) for i in range(n)]
+    inboxes = [FleetInbox(i, vessel_codecs[i]) for i in range(n)]
+    gs_known: dict[int, VesselState] = {}
+    state_every = max(1, int(round(p.node.rate_hz / p.link.state_rate_hz)))
+
+    def deliver(packet: bytes, t_rx: float, skip: int | None = None) -> None:
+        for m in gs_codec.parse(packet):
+            for j in range(n):
+                if j != skip:
+                    inboxes[j].handle(m, t_rx)
+
+    def announce(t_rx: float) -> None:
+        o = sc.origin
+        deliver(gs_codec.pack(gs_codec.origin(o.lat_deg, o.lon_deg, o.alt_m)), t_rx)
+        for m in gs_codec.shape(current(gs)):
+            deliver(gs_codec.pack(m), t_rx)
+        for box in inboxes:
+            box.outbox.clear()   # acks: the lockstep ground station does not wait for them
 
     T = steps + 1
     rec_t = np.zeros(T)
@@ -85,8 +107,9 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     pending = list(sc.schedule)
     ramp_start: float | None = None
 
-    bc = StructureBroadcast(0.0, gs.mission, gs.shape_version, frame_of(gs))
-    bc_rx = 0.0
+    announce(0.0)
+    deliver(gs_codec.pack(gs_codec.structure(StructureBroadcast(0.0, gs.mission, gs.shape_version, frame_of(gs)))), 0.0)
+    announced = gs.shape_version
     wall0 = time.perf_counter()
     for k in range(T):
         t = k * dt
@@ -95,29 +118,33 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
                 item = pending.pop(0)
                 try:
                     if item.shape is not None:
-                        gs = request_shape(gs, cfg, item.shape, [(s.hull_x_m, s.hull_y_m) for s in states])
+                        where = [(gs_known[i].hull_x_m, gs_known[i].hull_y_m) if i in gs_known else (math.nan, math.nan)
+                                 for i in range(n)]
+                        gs = request_shape(gs, cfg, item.shape, where)
                         changes.append((t, t))
                     else:
                         gs = request_scale(gs, cfg, float(item.scale))  # type: ignore[arg-type]
                         ramp_start = t
-                except UsvError as exc:
+                except (UsvError, ValueError) as exc:
                     errors.append(f"t={t:.1f} s: {exc}")
             was_ramping = gs.scale != gs.scale_target
             gs, bc, _ann = gs_step(gs, cfg, dt_gs)
-            bc_rx = t
+            if gs.shape_version != announced:
+                announce(t)
+                announced = gs.shape_version
+            deliver(gs_codec.pack(gs_codec.structure(bc)), t)
             if ramp_start is not None and was_ramping and gs.scale == gs.scale_target:
                 changes.append((ramp_start, t))
                 ramp_start = None
-        formations = gs.formations
-        ann = formations[bc.shape_version]
-        frame = advance_frame(bc.frame, t - bc_rx)
-        new_states: list[VesselState] = []
+        publish = k % state_every == 0
         for i in range(n):
             h = hulls[i]
+            box = inboxes[i]
             mx, my, myaw = hullsim.observe(h, hp, rng)
             fix = HullFix(t, mx, my, myaw, h.speed_m_s)
-            nodes[i], out = node_step(nodes[i], node_cfgs[i], t, dt, fix, bc, bc_rx, formations, states, rx)
-            new_states.append(out.state_msg)
+            states, rx = box.neighbour_lists()
+            nodes[i], out = node_step(nodes[i], node_cfgs[i], t, dt, fix, box.broadcast, box.broadcast_rx_s,
+                                      box.formations, states, rx)
             c = out.command
             cmd_rec[k, i] = (c.speed_m_s, c.yaw_rate_rad_s)
             sat[k, i] = c.saturated
@@ -126,15 +153,25 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
             hull_yaw[k, i] = h.yaw_rad
             sm = out.state_msg
             leader_xy[k, i] = (sm.leader_x_m, sm.leader_y_m)
-            st = slot_target(frame, ann.shape.slots[ann.assignment[i]])
-            slot_xy[k, i] = (st.x_m, st.y_m)
+            slot_xy[k, i] = (sm.target_x_m, sm.target_y_m) if out.active else (math.nan, math.nan)
             hulls[i] = hullsim.step(h, hullsim.HullCommand(c.speed_m_s, c.yaw_rate_rad_s), hp, dt)
-        states = new_states
-        rx = [t] * n
+            if publish:
+                packet = vessel_codecs[i].pack(vessel_codecs[i].state(sm))
+                for m in gs_codec.parse(packet):
+                    vs = decode_state(m, n)
+                    if vs is not None:
+                        gs_known[i] = vs
+                    for j in range(n):
+                        if j != i:
+                            inboxes[j].handle(m, t)
+        box0 = inboxes[0]
+        bcast = box0.broadcast
+        assert bcast is not None
+        frame = advance_frame(bcast.frame, t - box0.broadcast_rx_s)
         rec_t[k] = t
         ref_xy[k] = (frame.x_m, frame.y_m)
         scale[k] = frame.scale
-        version[k] = bc.shape_version
+        version[k] = bcast.shape_version
     wall = time.perf_counter() - wall0
     if ramp_start is not None:
         changes.append((ramp_start, steps * dt))

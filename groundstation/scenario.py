@@ -20,32 +20,31 @@ import yaml
 from groundstation.dwa import DwaParams
 from groundstation.reference import CirclePath, GoalPath, LinePath, Path, ReferenceParams, WaypointPath
 from groundstation.station import FormationParams, GsConfig
+from onboard.config import ONBOARD_GROUPS, LinkParams
+from onboard.config import PAPER_OVERRIDES as ONBOARD_PAPER_OVERRIDES
 from onboard.hull_safety import SafetyParams
 from onboard.node import NodeConfig, NodeParams
 from onboard.tracking import TrackingParams
 from onboard.virtual_leader import LeaderParams
 from sim_vehicle.hull import HullParams
 from usv_common.errors import ConfigError, FormationError
+from usv_common.geo import Origin
 from usv_common.params import build
 from usv_common.vessel import VesselLimits
 from usv_common.virtual_structure import Shape, check_scale, check_shape
 
 SETTINGS = ("default", "paper")
+# ArduPilot SITL's default home (CMAC, Canberra): lat, lon (deg), alt (m AMSL)
+DEFAULT_ORIGIN = (-35.363261, 149.165230, 584.0)
 
 # What the paper setting changes: the text read literally (no feedforward, no hull safety).
 PAPER_OVERRIDES: Mapping[str, Mapping[str, Any]] = {
-    "leader": {"accel_feedforward": False, "hull_repulsion": False, "leash_m": 0.0, "vortex": 0.0},
-    "tracking": {"velocity_feedforward": False, "yaw_rate_feedforward": False},
-    "safety": {"enabled": False},
+    **ONBOARD_PAPER_OVERRIDES,
     "formation": {"assignment": "fixed"},
 }
 
 PARAM_GROUPS: Mapping[str, type] = {
-    "vessel": VesselLimits,
-    "leader": LeaderParams,
-    "tracking": TrackingParams,
-    "node": NodeParams,
-    "safety": SafetyParams,
+    **ONBOARD_GROUPS,
     "reference": ReferenceParams,
     "formation": FormationParams,
     "dwa": DwaParams,
@@ -80,6 +79,7 @@ class Params:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     node: NodeParams = field(default_factory=NodeParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    link: LinkParams = field(default_factory=LinkParams)
     reference: ReferenceParams = field(default_factory=ReferenceParams)
     formation: FormationParams = field(default_factory=FormationParams)
     dwa: DwaParams = field(default_factory=DwaParams)
@@ -107,6 +107,7 @@ class Scenario:
     obstacles: np.ndarray                                   # (K, 5): x, y, radius, vx, vy
     params: Params
     raw_params: Mapping[str, Any]
+    origin: Origin = Origin(*DEFAULT_ORIGIN)
 
     def gs_config(self) -> GsConfig:
         p = self.params
@@ -116,6 +117,11 @@ class Scenario:
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params
         return NodeConfig(slot, p.vessel, p.leader, p.tracking, p.node, p.safety)
+
+    def onboard_document(self, vessel: int, vehicle: str, fleet: str) -> dict[str, Any]:
+        """The onboard config file for one vessel of this scenario (the onboard groups of params)."""
+        raw = {k: dict(v) for k, v in self.raw_params.items() if k in ONBOARD_GROUPS and v}
+        return {"vessel": vessel, "vehicle": vehicle, "fleet": fleet, "setting": self.setting, "params": raw}
 
     def with_setting(self, setting: str) -> "Scenario":
         """The same scenario under another setting (the file's overrides still apply on top)."""
@@ -262,7 +268,7 @@ def _parse_path(r: _Reader) -> Path:
 def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenario:
     """Validate a scenario mapping; raise ConfigError naming the key on any problem."""
     top = _Reader(source, data, "", ("name", "description", "setting", "duration_s", "seed", "formation",
-                                     "vessels", "path", "schedule", "obstacles", "params"))
+                                     "vessels", "path", "schedule", "obstacles", "params", "origin"))
     name = top.text("name", FsPath(source).stem)
     setting = setting or top.text("setting", "default", SETTINGS)
     if setting not in SETTINGS:
@@ -364,11 +370,14 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
                     orr.num("vx_m_s", 0.0, -20.0, 20.0), orr.num("vy_m_s", 0.0, -20.0, 20.0)))
     obstacles = np.array(obs, dtype=float).reshape(-1, 5)
 
+    orr = top.child("origin", ("lat_deg", "lon_deg", "alt_m"))
+    origin = Origin(orr.num("lat_deg", DEFAULT_ORIGIN[0], -89.0, 89.0), orr.num("lon_deg", DEFAULT_ORIGIN[1], -180.0, 180.0),
+                    orr.num("alt_m", DEFAULT_ORIGIN[2], -500.0, 9000.0))
     return Scenario(source=source, name=name, description=top.text("description", ""), setting=setting,
                     duration_s=top.num("duration_s", lo=0.1, hi=1e6), seed=top.integer("seed", 0, 0, 2**32 - 1),
                     shapes=shapes, shape=shape_name, scale=scale, vessels=count, poses=poses,
                     random_start=random_start, path=path, schedule=tuple(schedule), obstacles=obstacles,
-                    params=params, raw_params=raw_params)
+                    params=params, raw_params=raw_params, origin=origin)
 
 
 def load_scenario(path: str | FsPath, setting: str | None = None) -> Scenario:

@@ -189,5 +189,6 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     if cmd.saturated:
         health |= Health.SATURATED
     msg = VesselState(now_s, cfg.vessel, slot_i, now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s,
-                      hx, hy, fix.yaw_rad, fix.speed_m_s, int(health), version)
+                      hx, hy, fix.yaw_rad, fix.speed_m_s, int(health), version,
+                      target.x_m, target.y_m, cmd.speed_m_s, cmd.yaw_rate_rad_s)
     return NodeState(leader, tstate, (target.x_m, target.y_m)), NodeOutput(cmd, msg, True)

@@ -9,6 +9,7 @@ y east, headings clockwise from north).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -81,3 +82,7 @@ class VesselState:
     speed_m_s: float
     health: int
     shape_version: int
+    target_x_m: float = math.nan      # structure point followed (for the record)
+    target_y_m: float = math.nan
+    cmd_speed_m_s: float = 0.0        # command sent this tick (for the record)
+    cmd_yaw_rate_rad_s: float = 0.0

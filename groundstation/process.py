@@ -1,0 +1,263 @@
+"""The ground-station process (`usv-gs run`): the mission over the fleet link.
+
+Phases: wait until every vessel of the mission is heard with a position;
+announce the formation origin and shape until every vessel acknowledges;
+start (the optimal slot assignment is announced and acknowledged first);
+run the reference guidance / DWA at a fixed rate, broadcasting the virtual
+structure each tick; end after the mission's duration (the vessels are told
+DONE and hold).  Vessel states are forwarded to the other vessels (MAVLink
+routing: a broadcast message goes out on every link but the one it came
+in on).  Every message sent and received is recorded to a .tlog.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+from groundstation.scenario import Scenario
+from groundstation.station import (GsState, current, frame_of, gs_init, gs_step, request_scale, request_shape,
+                                   set_mission, start_mission)
+from onboard.inbox import GS_SYSID
+from usv_common.clock import Clock
+from usv_common.errors import UsvError
+from usv_common.geo import Origin
+from usv_common.mavlink.codec import FleetCodec, decode_state
+from usv_common.mavlink.fleet_link import Addr, FleetSocket
+from usv_common.mavlink.tlog import TlogWriter
+from usv_common.messages import MissionState, StructureBroadcast, VesselState
+from usv_common.ratelimit import RateLimitedLog
+from usv_common.scheduler import RateLoop
+
+log = logging.getLogger(__name__)
+
+GS_COMPONENT = 190
+ANNOUNCE_PERIOD_S = 0.5
+LINK_LOST_S = 3.0
+STATUS_PERIOD_S = 1.0
+
+
+@dataclass
+class VesselLink:
+    """What the ground station knows of one vessel."""
+
+    vessel: int
+    addr: Addr | None = None
+    last_rx_s: float = -math.inf
+    state: VesselState | None = None
+    acked_version: int = -1
+    lost: bool = False
+
+
+@dataclass
+class GsCounters:
+    broadcasts: int = 0
+    broadcast_bytes: int = 0
+    forwarded: int = 0
+    forwarded_bytes: int = 0
+    announce_bytes: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+
+
+class GroundStation:
+    """The ground station's loop around the pure gs_step."""
+
+    def __init__(self, sc: Scenario, fleet: FleetSocket, clock: Clock, origin: Origin,
+                 tlog: TlogWriter | None = None, wait_timeout_s: float = 60.0,
+                 status: Callable[[str], None] | None = None) -> None:
+        self.sc = sc
+        self.cfg = sc.gs_config()
+        self.fleet = fleet
+        self.clock = clock
+        self.origin = origin
+        self.tlog = tlog
+        self.wait_timeout_s = wait_timeout_s
+        self.status = status
+        self.codec = FleetCodec(GS_SYSID, GS_COMPONENT)
+        self.gs: GsState = gs_init(self.cfg, sc.shape, sc.scale)
+        self.vessels = {v: VesselLink(v) for v in range(sc.vessels)}
+        self.loop = RateLoop(sc.params.formation.rate_hz, clock)
+        self.counters = GsCounters()
+        self.phase = "waiting"
+        self.mission_t0: float | None = None
+        self.pending = list(sc.schedule)
+        self.result = ""
+        self._warn = RateLimitedLog(log)
+        self._next_announce = -math.inf
+        self._next_status = -math.inf
+        self._done_at: float | None = None
+        self._t_start: float | None = None
+
+    # ------------------------------------------------------------ io
+    def _record(self, packet: bytes) -> None:
+        if self.tlog is not None:
+            self.tlog.write(packet)
+
+    def _send_all(self, packet: bytes, skip: int | None = None) -> None:
+        self._record(packet)
+        for v in self.vessels.values():
+            if v.addr is not None and v.vessel != skip:
+                self.fleet.send(packet, v.addr)
+
+    def _receive(self, now: float) -> None:
+        for msg, addr in self.fleet.recv():
+            raw = bytes(msg.get_msgbuf())
+            self._record(raw)
+            src = msg.get_srcSystem() - 1
+            vl = self.vessels.get(src)
+            if vl is None:
+                self._reject(now, f"{msg.get_type()}: unknown system id {src + 1}")
+                continue
+            if vl.addr != addr:
+                if vl.addr is not None:
+                    log.info("vessel %d now at %s (was %s)", src, addr, vl.addr)
+                vl.addr = addr
+            vl.last_rx_s = now
+            if vl.lost:
+                vl.lost = False
+                log.warning("vessel %d found again", src)
+            kind = msg.get_type()
+            if kind == "USV_STATE":
+                vs = decode_state(msg, len(self.vessels))
+                if vs is None or vs.vessel != src:
+                    self._reject(now, "USV_STATE: out of range or wrong vessel")
+                    continue
+                vl.state = vs
+                self._send_all_forward(raw, src)
+            elif kind == "USV_SHAPE_ACK":
+                if msg.vessel == src:
+                    vl.acked_version = max(vl.acked_version, int(msg.version))
+
+    def _send_all_forward(self, raw: bytes, src: int) -> None:
+        for v in self.vessels.values():
+            if v.addr is not None and v.vessel != src:
+                self.fleet.send(raw, v.addr)
+                self.counters.forwarded += 1
+                self.counters.forwarded_bytes += len(raw)
+
+    def _reject(self, now: float, why: str) -> None:
+        self.counters.rejected[why] = self.counters.rejected.get(why, 0) + 1
+        self._warn.warn(now, why, "rejected: %s", why)
+
+    # ------------------------------------------------------------ phases
+    def _positions(self) -> list[tuple[float, float]] | None:
+        out = []
+        for v in self.vessels.values():
+            s = v.state
+            if s is None or not (math.isfinite(s.hull_x_m) and math.isfinite(s.hull_y_m)):
+                return None
+            out.append((s.hull_x_m, s.hull_y_m))
+        return out
+
+    def _announce(self, now: float) -> None:
+        if now < self._next_announce:
+            return
+        self._next_announce = now + ANNOUNCE_PERIOD_S
+        version = self.gs.shape_version
+        if all(v.acked_version >= version for v in self.vessels.values()):
+            return
+        packets = [self.codec.pack(self.codec.origin(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m))]
+        packets += [self.codec.pack(m) for m in self.codec.shape(current(self.gs))]
+        for p in packets:
+            self.counters.announce_bytes += len(p)
+            self._send_all(p)
+
+    def all_acked(self) -> bool:
+        return all(v.acked_version >= self.gs.shape_version for v in self.vessels.values())
+
+    def _broadcast(self, now: float, mission: MissionState | None = None) -> None:
+        bc = StructureBroadcast(now, mission if mission is not None else self.gs.mission, self.gs.shape_version,
+                                frame_of(self.gs))
+        p = self.codec.pack(self.codec.structure(bc))
+        self.counters.broadcasts += 1
+        self.counters.broadcast_bytes += len(p)
+        self._send_all(p)
+
+    def tick(self, now: float) -> bool:
+        """One tick; False once the mission is over and the end has been told."""
+        if self._t_start is None:
+            self._t_start = now
+        self._receive(now)
+        for v in self.vessels.values():
+            if not v.lost and v.addr is not None and now - v.last_rx_s > LINK_LOST_S:
+                v.lost = True
+                log.warning("vessel %d lost (nothing heard for %.1f s)", v.vessel, now - v.last_rx_s)
+        self._announce(now)
+        dt = self.loop.period_s
+        if self.phase == "waiting":
+            if self._positions() is not None and self.all_acked():
+                pos = self._positions()
+                self.gs = start_mission(self.gs, self.cfg, pos)
+                self.gs = set_mission(self.gs, MissionState.IDLE)   # running once the assignment is acked
+                self.phase = "assigning"
+                self._next_announce = -math.inf
+                log.info("all %d vessels ready: announcing the slot assignment %s", len(self.vessels),
+                         current(self.gs).assignment)
+            elif now - self._t_start > self.wait_timeout_s:
+                missing = [v.vessel for v in self.vessels.values() if v.state is None or v.acked_version < 0]
+                self.result = f"vessels {missing} not ready within {self.wait_timeout_s:.0f} s"
+                log.error(self.result)
+                return False
+            self._broadcast(now, MissionState.IDLE)
+        elif self.phase == "assigning":
+            if self.all_acked():
+                self.gs = set_mission(self.gs, MissionState.RUNNING)
+                self.mission_t0 = now
+                self.phase = "running"
+                log.info("mission started")
+            self._broadcast(now, MissionState.IDLE if self.phase != "running" else None)
+        elif self.phase == "running":
+            assert self.mission_t0 is not None
+            mt = now - self.mission_t0
+            self._apply_schedule(mt)
+            self.gs, _bc, _ann = gs_step(self.gs, self.cfg, dt)
+            self._broadcast(now)
+            if mt >= self.sc.duration_s:
+                self.gs = set_mission(self.gs, MissionState.DONE)
+                self.phase = "ending"
+                self._done_at = now
+                self.result = "completed"
+                log.info("mission complete after %.1f s", mt)
+        elif self.phase == "ending":
+            self._broadcast(now)
+            if self._done_at is not None and now - self._done_at > 2.0:
+                return False
+        if self.status is not None and now >= self._next_status:
+            self._next_status = now + STATUS_PERIOD_S
+            self.status(self.status_line(now))
+        return True
+
+    def _apply_schedule(self, mt: float) -> None:
+        while self.pending and self.pending[0].t_s <= mt + 1e-9:
+            item = self.pending.pop(0)
+            try:
+                if item.shape is not None:
+                    self.gs = request_shape(self.gs, self.cfg, item.shape, self._positions())
+                    self._next_announce = -math.inf
+                else:
+                    self.gs = request_scale(self.gs, self.cfg, float(item.scale))  # type: ignore[arg-type]
+                log.info("schedule at %.1f s: %s", mt, item)
+            except UsvError as exc:
+                log.error("schedule at %.1f s refused: %s", mt, exc)
+
+    def status_line(self, now: float) -> str:
+        mt = now - self.mission_t0 if self.mission_t0 is not None else 0.0
+        parts = [f"{self.phase} t={mt:6.1f}s"]
+        for v in self.vessels.values():
+            s = v.state
+            if s is None:
+                parts.append(f"v{v.vessel}: --")
+            else:
+                parts.append(f"v{v.vessel}: ({s.hull_x_m:6.1f},{s.hull_y_m:6.1f}) {s.speed_m_s:4.2f}m/s"
+                             f"{' LOST' if v.lost else ''}")
+        return " | ".join(parts)
+
+    def run(self, should_stop: Callable[[], bool] = lambda: False) -> str:
+        while not should_stop():
+            now = self.loop.wait()
+            if not self.tick(now):
+                break
+        if self.tlog is not None:
+            self.tlog.flush()
+        return self.result

@@ -1,0 +1,261 @@
+"""`usv-sitl`: a whole fleet as separate OS processes on 127.0.0.1.
+
+    usv-sitl SCENARIO.yaml [--speedup S] [--seed N] [--setting paper|default] [--run-dir DIR]
+
+Starts the ground station (`usv-gs run`), one simulated vessel (`usv-sim`)
+and one onboard process (`usv-onboard`) per vessel, on ports the OS picks;
+shows a live status line; writes every process's log, the onboard configs and
+the mission tlog into a run folder; stops everything on Ctrl-C or when the
+mission ends, leaving no process behind; computes the metrics from the tlog
+and exits 0 only if the mission succeeded (completed, goal reached if it has
+one).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import queue
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import IO, Any, Sequence
+
+import yaml
+
+from usv_common.errors import ConfigError
+
+log = logging.getLogger(__name__)
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+_GS_PORT = re.compile(r"^usv-gs fleet udpin:127\.0\.0\.1:(\d+)")
+_SIM_PORT = re.compile(r"^usv-sim instance (\d+) sysid (\d+) link udpin:127\.0\.0\.1:(\d+)")
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM if the launcher dies (Linux), so nothing is left behind."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    os.setsid()
+
+
+class Child:
+    """One child process; its stdout is read by a thread into a log file and a queue."""
+
+    def __init__(self, name: str, argv: list[str], run_dir: Path) -> None:
+        self.name = name
+        self.argv = argv
+        self.log_path = run_dir / f"{name}.out"
+        self.err_path = run_dir / f"{name}.err"
+        self.lines: "queue.Queue[str]" = queue.Queue()
+        self._err = open(self.err_path, "wb")
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=self._err, stdin=subprocess.DEVNULL,
+                                     preexec_fn=_die_with_parent, text=True, bufsize=1)
+        self._thread = threading.Thread(target=self._pump, args=(self.proc.stdout,), daemon=True)
+        self._thread.start()
+
+    def _pump(self, stream: IO[str] | None) -> None:
+        assert stream is not None
+        with open(self.log_path, "w") as out:
+            for line in stream:
+                out.write(line)
+                out.flush()
+                self.lines.put(line.rstrip("\n"))
+
+    def wait_line(self, pattern: re.Pattern[str], timeout_s: float) -> re.Match[str]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                line = self.lines.get(timeout=0.1)
+            except queue.Empty:
+                if self.proc.poll() is not None:
+                    break
+                continue
+            m = pattern.match(line)
+            if m:
+                return m
+        err = self.err_path.read_text(errors="replace")[-2000:] if self.err_path.exists() else ""
+        raise RuntimeError(f"{self.name} did not report its port within {timeout_s:.0f} s "
+                           f"(exit {self.proc.poll()}): {err.strip()}")
+
+    def stop(self, grace_s: float = 5.0) -> None:
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            try:
+                self.proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                try:
+                    os.killpg(self.proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                self.proc.wait(timeout=grace_s)
+        self._thread.join(timeout=2.0)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+        self._err.close()
+
+
+class Fleet:
+    """Every process of one SITL run."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.run_dir = run_dir
+        self.children: list[Child] = []
+
+    def start(self, name: str, argv: list[str]) -> Child:
+        c = Child(name, argv, self.run_dir)
+        self.children.append(c)
+        return c
+
+    def stop_all(self) -> None:
+        # onboard first (they put their vehicles in HOLD on a stale broadcast), then sims, then the rest
+        order = sorted(self.children, key=lambda c: (not c.name.startswith("onboard"), c.name.startswith("groundstation")))
+        for c in order:
+            c.stop()
+
+    def pids(self) -> list[int]:
+        return [c.proc.pid for c in self.children]
+
+
+def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | None, run_dir: Path,
+           timeout_s: float, live: bool, extra_gs: Sequence[str] = ()) -> tuple[int, dict[str, Any] | None, Fleet]:
+    """Run one SITL mission; returns (exit code, metrics, the fleet of stopped processes)."""
+    from groundstation.scenario import load_scenario
+    from groundstation.tlog_metrics import metrics_from_tlog
+
+    sc = load_scenario(scenario_path, setting)
+    seed = sc.seed if seed is None else seed
+    poses = sc.start_poses(seed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    py = sys.executable
+    fleet = Fleet(run_dir)
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    code = EXIT_FAIL
+    metrics = None
+    try:
+        # the hull's physics for every simulated vessel
+        hull_cfg = run_dir / "hull.yaml"
+        hull_cfg.write_text(yaml.safe_dump(dict(sc.raw_params.get("hull") or {})))
+        gs_argv = [py, "-m", "groundstation.cli", "run", scenario_path, "--fleet", "udpin:127.0.0.1:0",
+                   "--speedup", str(speedup), "--run-dir", str(run_dir)] + list(extra_gs)
+        if setting:
+            gs_argv += ["--setting", setting]
+        gs = fleet.start("groundstation", gs_argv)
+        gs_port = int(gs.wait_line(_GS_PORT, 30.0).group(1))
+        for i, (x, y, yaw) in enumerate(poses):
+            lat, lon = sc.origin.to_global(x, y)
+            home = f"{lat:.9f},{lon:.9f},{sc.origin.alt_m:.2f},{math.degrees(yaw) % 360.0:.3f}"
+            sim = fleet.start(f"sim-{i}", [py, "-m", "sim_vehicle.cli", "--instance", str(i), f"--home={home}",
+                                           "--link", "udpin:127.0.0.1:0", "--speedup", str(speedup),
+                                           "--seed", str(seed * 1000 + i), "--config", str(hull_cfg), "-q"])
+            sim_port = int(sim.wait_line(_SIM_PORT, 30.0).group(3))
+            doc = sc.onboard_document(i, f"udpout:127.0.0.1:{sim_port}", f"udpout:127.0.0.1:{gs_port}")
+            cfg_path = run_dir / f"onboard-{i}.yaml"
+            cfg_path.write_text(yaml.safe_dump(doc, sort_keys=False))
+            fleet.start(f"onboard-{i}", [py, "-m", "onboard.cli", str(cfg_path), "--speedup", str(speedup),
+                                          "--log-dir", str(run_dir), "-q"])
+        t0 = time.monotonic()
+        while not stop["flag"]:
+            try:
+                line = gs.lines.get(timeout=0.2)
+                if live:
+                    print(line, flush=True)
+            except queue.Empty:
+                pass
+            if gs.proc.poll() is not None:
+                break
+            if time.monotonic() - t0 > timeout_s:
+                print(f"usv-sitl: mission did not end within {timeout_s:.0f} s; stopping", file=sys.stderr)
+                break
+            dead = [c.name for c in fleet.children if c.proc.poll() is not None and c is not gs]
+            if dead:
+                print(f"usv-sitl: {', '.join(dead)} exited early; stopping (see {run_dir})", file=sys.stderr)
+                break
+        gs_code = gs.proc.poll()
+        fleet.stop_all()
+        while not gs.lines.empty():
+            line = gs.lines.get()
+            if live or line.startswith("usv-gs result"):
+                print(line, flush=True)
+        tlog = run_dir / "mission.tlog"
+        if tlog.exists():
+            metrics = metrics_from_tlog(tlog, sc)
+            (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        ok = gs_code == 0 and metrics is not None and metrics.get("reached_goal") is not False
+        code = EXIT_OK if ok else EXIT_FAIL
+    finally:
+        fleet.stop_all()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return code, metrics, fleet
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="usv-sitl", description="run a scenario as separate processes (SITL) on 127.0.0.1",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("scenario", help="scenario YAML (the same files as usv-gs simulate)")
+    p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second, for every process")
+    p.add_argument("--seed", type=int, default=None, help="seed of the random start (default: the file's)")
+    p.add_argument("--setting", choices=("default", "paper"), default=None, help="override the file's setting")
+    p.add_argument("--run-dir", type=Path, default=None, help="run folder (default runs/NAME-TIME)")
+    p.add_argument("--timeout", type=float, default=None, help="wall seconds before giving up (default: 2x the mission + 60)")
+    p.add_argument("--json", default=None, help="also write the metrics to this file")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more output")
+    p.add_argument("-q", "--quiet", action="store_true", help="no live status, only the result")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from groundstation.cli import summary_lines
+    from groundstation.scenario import load_scenario
+    try:
+        sc = load_scenario(args.scenario, args.setting)   # refuse bad config before anything starts
+    except ConfigError as exc:
+        print(f"usv-sitl: config refused: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    if not args.speedup > 0:
+        print("usv-sitl: --speedup must be > 0", file=sys.stderr)
+        return EXIT_USAGE
+    run_dir = args.run_dir or Path("runs") / f"{sc.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+    timeout = args.timeout or (2.0 * sc.duration_s / args.speedup + 60.0)
+    try:
+        code, metrics, _ = launch(args.scenario, args.speedup, args.seed, args.setting, run_dir, timeout,
+                                  not args.quiet)
+    except RuntimeError as exc:
+        print(f"usv-sitl: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    if metrics is not None:
+        for line in summary_lines(metrics):
+            print(line)
+        if args.json:
+            Path(args.json).write_text(json.dumps(metrics, indent=2) + "\n")
+    print(f"usv-sitl: run folder {run_dir}; {'mission succeeded' if code == 0 else 'mission FAILED'}")
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,150 @@
+"""The core's metrics from a recorded run (a .tlog), so SITL and lockstep runs
+are judged by one yardstick.
+
+From the ground station's tlog: USV_STRUCTURE (what it broadcast: reference,
+scale, formation version, mission state), USV_SHAPE (the formations) and
+every vessel's USV_STATE (hull, leader, structure point, command, health).
+Times are the ground station's simulated clock (time_usec of its broadcasts);
+the tlog's wall timestamps of vessel states are mapped onto it by a linear
+fit.  Samples are on a grid at the vessel state rate, each vessel's latest
+state held; t = 0 is the mission start (first RUNNING broadcast).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from groundstation.lockstep import RunRecord
+from groundstation.metrics import compute_metrics
+from groundstation.reference import GoalPath, WaypointPath
+from groundstation.scenario import Scenario
+from onboard.inbox import GS_SYSID
+from usv_common.mavlink.codec import ShapeAssembler
+from usv_common.mavlink.tlog import read_tlog
+from usv_common.messages import Health, MissionState
+
+SCALE_RATE_EPS = 1e-6
+
+
+def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
+    """A RunRecord rebuilt from the tlog of a mission of scenario sc."""
+    n = sc.vessels
+    struct_rows: list[tuple[float, float, int, int, float, float, float, float]] = []
+    states: list[list[tuple[float, Any]]] = [[] for _ in range(n)]
+    asm = ShapeAssembler(max(n, 1))
+    for wall, m in read_tlog(path):
+        kind = m.get_type()  # type: ignore[attr-defined]
+        src = m.get_srcSystem()  # type: ignore[attr-defined]
+        if kind == "USV_STRUCTURE" and src == GS_SYSID:
+            struct_rows.append((wall, m.time_usec * 1e-6, m.mission, m.shape_version, m.x, m.y, m.scale,  # type: ignore[attr-defined]
+                                m.scale_rate))  # type: ignore[attr-defined]
+        elif kind == "USV_SHAPE" and src == GS_SYSID:
+            asm.add(m)
+        elif kind == "USV_STATE" and 1 <= src <= n and m.vessel == src - 1:  # type: ignore[attr-defined]
+            states[src - 1].append((wall, m))
+    if not struct_rows:
+        raise ValueError(f"{path}: no USV_STRUCTURE from the ground station")
+    S = np.array(struct_rows, dtype=float)
+    running = np.flatnonzero(S[:, 2] == int(MissionState.RUNNING))
+    if running.size == 0:
+        raise ValueError(f"{path}: the mission never started")
+    wall_s, sim_s = S[:, 0], S[:, 1]
+    slope, icpt = np.polyfit(wall_s - wall_s[0], sim_s, 1) if len(S) > 1 else (1.0, sim_s[0])
+    def to_sim(w: float) -> float:
+        return float(slope * (w - wall_s[0]) + icpt)
+    t0 = sim_s[running[0]]
+    t_end = sim_s[running[-1]]
+    rate = sc.params.link.state_rate_hz
+    grid = np.arange(0.0, t_end - t0 + 1e-9, 1.0 / rate)
+    T = len(grid)
+
+    def interp(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+        # positions move continuously: interpolate between a vessel's states (which are not in phase
+        # with the other vessels'), never extrapolate
+        out = np.empty((T, values.shape[1]))
+        for c in range(values.shape[1]):
+            out[:, c] = np.interp(grid + t0, times, values[:, c], left=np.nan, right=np.nan)
+        return out
+
+    def hold(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+        idx = np.searchsorted(times, grid + t0, side="right") - 1
+        out = values[np.clip(idx, 0, None)].astype(float)
+        out[idx < 0] = np.nan
+        return out
+
+    ref = interp(sim_s, S[:, 4:6])
+    scale = hold(sim_s, S[:, 6])
+    version = hold(sim_s, S[:, 3]).astype(int)
+    scale_rate = hold(sim_s, S[:, 7])
+    hull = np.full((T, n, 2), np.nan)
+    leader = np.full((T, n, 2), np.nan)
+    target = np.full((T, n, 2), np.nan)
+    yaw = np.full((T, n), np.nan)
+    cmd = np.zeros((T, n, 2))
+    sat = np.zeros((T, n), dtype=bool)
+    act = np.zeros((T, n), dtype=bool)
+    for v in range(n):
+        rows = states[v]
+        if not rows:
+            raise ValueError(f"{path}: no USV_STATE of vessel {v}")
+        tv = np.array([to_sim(w) for w, _ in rows])
+        vals = np.array([(m.hull_x, m.hull_y, m.leader_x, m.leader_y, m.target_x, m.target_y, m.yaw,
+                          m.cmd_speed, m.cmd_yaw_rate, m.health) for _, m in rows], dtype=float)
+        h = hold(tv, vals)
+        p = interp(tv, vals[:, 0:6])
+        hull[:, v], leader[:, v], target[:, v] = p[:, 0:2], p[:, 2:4], p[:, 4:6]
+        yaw[:, v] = h[:, 6]
+        cmd[:, v] = h[:, 7:9]
+        health = np.nan_to_num(h[:, 9], nan=0.0).astype(int)
+        act[:, v] = np.isfinite(h[:, 4])
+        sat[:, v] = (health & int(Health.SATURATED)) != 0
+    # changes: a new formation version during the run is a shape change; a scale ramp is a change
+    changes: list[tuple[float, float]] = []
+    for k in range(1, T):
+        if version[k] != version[k - 1]:
+            changes.append((float(grid[k]), float(grid[k])))
+    ramp = np.abs(np.nan_to_num(scale_rate)) > SCALE_RATE_EPS
+    k = 0
+    while k < T:
+        if ramp[k]:
+            j = k
+            while j + 1 < T and ramp[j + 1]:
+                j += 1
+            changes.append((float(grid[k]), float(grid[j])))
+            k = j + 1
+        else:
+            k += 1
+    changes.sort()
+    # the path: length and whether its goal was reached (reference within tolerance)
+    steps = np.hypot(*np.diff(ref, axis=0).T) if T > 1 else np.zeros(0)
+    length = float(np.nansum(steps))
+    reached = None
+    goal = sc.path.goal_xy if isinstance(sc.path, GoalPath) else (
+        sc.path.points[-1] if isinstance(sc.path, WaypointPath) else None)
+    if goal is not None:
+        tol = sc.params.reference.goal_tolerance_m if isinstance(sc.path, WaypointPath) else sc.params.dwa.goal_tolerance_m
+        d = np.hypot(ref[:, 0] - goal[0], ref[:, 1] - goal[1])
+        hit = np.flatnonzero(d <= tol + 1e-6)
+        reached = float(grid[hit[0]]) if hit.size else None
+    formations = dict(asm.done)
+    missing = sorted(set(np.unique(version)) - set(formations))
+    if missing:
+        raise ValueError(f"{path}: formation versions {missing} not in the log")
+    wall_span = float(wall_s[running[-1]] - wall_s[running[0]])
+    return RunRecord(sc, sc.seed, grid, hull, yaw, leader, target, ref, scale, version, formations, cmd, sat, act,
+                     changes, length, "reached" if reached is not None else "moving", "", reached,
+                     wall_span, [])
+
+
+def metrics_from_tlog(path: str | Path, sc: Scenario) -> dict[str, Any]:
+    """compute_metrics of the rebuilt record, plus where it came from."""
+    rec = record_from_tlog(path, sc)
+    m = compute_metrics(rec)
+    m["source"] = str(path)
+    m["sample_rate_hz"] = sc.params.link.state_rate_hz
+    if not math.isfinite(m.get("realtime_factor") or math.nan):
+        m["realtime_factor"] = None
+    return m

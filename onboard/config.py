@@ -1,0 +1,122 @@
+"""The onboard process's configuration file, validated before anything moves.
+
+    vessel: 0                         # index in the fleet; system id = vessel + 1
+    vehicle: /dev/serial0,921600      # pymavlink connection string to the autopilot
+    fleet: udpout:10.0.0.1:14600      # UDP to the ground station
+    setting: default                  # or paper
+    params: {vessel: {...}, leader: {...}, tracking: {...}, node: {...}, safety: {...}, link: {...}}
+
+Unknown keys, wrong types and out-of-range values are refused naming the
+file, the key and the allowed range (ConfigError; the CLI exits 2).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from onboard.hull_safety import SafetyParams
+from onboard.node import NodeConfig, NodeParams
+from onboard.tracking import TrackingParams
+from onboard.virtual_leader import LeaderParams
+from usv_common.errors import ConfigError
+from usv_common.params import build, param
+from usv_common.vessel import VesselLimits
+
+SETTINGS = ("default", "paper")
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    """Rates of the onboard process's links."""
+
+    state_rate_hz: float = param(5.0, "Hz", 0.2, 50.0, "rate of this vessel's USV_STATE on the fleet link")
+    telemetry_rate_hz: float = param(20.0, "Hz", 1.0, 50.0, "GLOBAL_POSITION_INT and ATTITUDE rate asked of the autopilot")
+
+
+# What the paper setting changes in the onboard groups: the text read literally.
+PAPER_OVERRIDES: Mapping[str, Mapping[str, Any]] = {
+    "leader": {"accel_feedforward": False, "hull_repulsion": False, "leash_m": 0.0, "vortex": 0.0},
+    "tracking": {"velocity_feedforward": False, "yaw_rate_feedforward": False},
+    "safety": {"enabled": False},
+}
+
+ONBOARD_GROUPS: Mapping[str, type] = {
+    "vessel": VesselLimits,
+    "leader": LeaderParams,
+    "tracking": TrackingParams,
+    "node": NodeParams,
+    "safety": SafetyParams,
+    "link": LinkParams,
+}
+
+
+def build_group(name: str, cls: type, raw: Any, setting: str, source: str) -> Any:
+    """One parameter group: defaults, the setting's overrides, then the file's."""
+    base = build(cls, PAPER_OVERRIDES.get(name, {}), "<paper setting>", name) if setting == "paper" else None
+    return build(cls, raw, source, f"params.{name}", base=base)
+
+
+@dataclass(frozen=True)
+class OnboardConfig:
+    """A validated onboard configuration."""
+
+    source: str
+    vessel: int
+    vehicle: str
+    fleet: str
+    setting: str
+    node: NodeConfig
+    link: LinkParams = field(default_factory=LinkParams)
+
+
+def parse_onboard(data: Any, source: str) -> OnboardConfig:
+    if not isinstance(data, Mapping):
+        raise ConfigError(source, "", f"expected a mapping, got {type(data).__name__}")
+    allowed = ("vessel", "vehicle", "fleet", "setting", "params")
+    for k in data:
+        if k not in allowed:
+            raise ConfigError(source, str(k), f"unknown key (allowed: {', '.join(allowed)})")
+    vessel = data.get("vessel")
+    if isinstance(vessel, bool) or not isinstance(vessel, int) or not 0 <= vessel <= 253:
+        raise ConfigError(source, "vessel", f"expected an integer in [0, 253], got {vessel!r}")
+    conns = {}
+    for key in ("vehicle", "fleet"):
+        v = data.get(key)
+        if not isinstance(v, str) or not v:
+            raise ConfigError(source, key, f"expected a connection string, got {v!r}")
+        conns[key] = v
+    setting = data.get("setting", "default")
+    if setting not in SETTINGS:
+        raise ConfigError(source, "setting", f"expected one of {', '.join(SETTINGS)}, got {setting!r}")
+    raw = data.get("params") or {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(source, "params", "expected a mapping of parameter groups")
+    for k in raw:
+        if k not in ONBOARD_GROUPS:
+            raise ConfigError(source, f"params.{k}", f"unknown parameter group (allowed: {', '.join(ONBOARD_GROUPS)})")
+    g = {name: build_group(name, cls, raw.get(name), setting, source) for name, cls in ONBOARD_GROUPS.items()}
+    node = NodeConfig(vessel, g["vessel"], g["leader"], g["tracking"], g["node"], g["safety"])
+    return OnboardConfig(source, vessel, conns["vehicle"], conns["fleet"], setting, node, g["link"])
+
+
+def load_onboard(path: str | Path) -> OnboardConfig:
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(source, "", f"cannot read the file: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ConfigError(source, "", f"YAML syntax error{where}: {getattr(exc, 'problem', exc)}") from None
+    return parse_onboard(data, source)
+
+
+def _finite(x: float) -> bool:
+    return math.isfinite(x)

@@ -1,0 +1,174 @@
+"""The onboard process: one per vessel, on its companion computer.
+
+A fixed-rate loop (20 Hz default).  Each tick: read the vehicle link and the
+fleet link, step the node (virtual leader + tracking), drive the vehicle,
+publish this vessel's state.  The vehicle is switched to GUIDED and armed
+only once the ground station's broadcast says the mission runs; it is put in
+HOLD when the mission is held, ends or is aborted, or when the broadcast goes
+stale (and back to GUIDED when it returns).  An abort is latched: this
+process never moves the vessel again.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+from onboard.inbox import FleetInbox
+from onboard.node import NodeConfig, NodeState, node_step
+from onboard.vehicle import MODE_GUIDED, MODE_HOLD, MODE_NAMES, VehicleLink
+from usv_common.clock import Clock
+from usv_common.mavlink.codec import FleetCodec
+from usv_common.mavlink.fleet_link import FleetSocket
+from usv_common.messages import MissionState
+from usv_common.ratelimit import RateLimitedLog
+from usv_common.scheduler import RateLoop
+
+log = logging.getLogger(__name__)
+
+MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE = 33, 30
+HEARTBEAT_PERIOD_S = 1.0
+MODE_RETRY_S = 1.0
+RATE_RETRY_S = 2.0
+
+
+@dataclass
+class OnboardCounters:
+    """What the process did, for status and tests."""
+
+    commands_sent: int = 0
+    states_sent: int = 0
+    mode_requests: int = 0
+    arm_requests: int = 0
+    max_cmd_speed_m_s: float = 0.0
+    max_cmd_yaw_rate_rad_s: float = 0.0
+    last_cmd: tuple[float, float] = (0.0, 0.0)
+    aborted: bool = False
+    extra: dict[str, int] = field(default_factory=dict)
+
+
+class Onboard:
+    """One vessel's companion-computer process (links injected, clock injected)."""
+
+    def __init__(self, cfg: NodeConfig, vehicle: VehicleLink, fleet: FleetSocket, clock: Clock,
+                 state_rate_hz: float = 5.0, telemetry_rate_hz: float = 20.0) -> None:
+        self.cfg = cfg
+        self.vehicle = vehicle
+        self.fleet = fleet
+        self.clock = clock
+        self.codec = FleetCodec(cfg.vessel + 1, 191)
+        self.inbox = FleetInbox(cfg.vessel, self.codec)
+        self.state = NodeState()
+        self.loop = RateLoop(cfg.node.rate_hz, clock)
+        self.state_period_s = 1.0 / state_rate_hz
+        self.telemetry_rate_hz = telemetry_rate_hz
+        self.counters = OnboardCounters()
+        self._warn = RateLimitedLog(log)
+        self._next_state_s = -math.inf
+        self._next_hb_s = -math.inf
+        self._next_mode_s = -math.inf
+        self._next_rates_s = -math.inf
+        self._last_mission: MissionState | None = None
+        self.want_mode: int | None = None
+
+    # ------------------------------------------------------------ loop
+    def run(self, duration_s: float | None = None, should_stop: Callable[[], bool] = lambda: False) -> None:
+        start = self.clock.now()
+        while not should_stop():
+            now = self.loop.wait()
+            if duration_s is not None and now - start >= duration_s:
+                break
+            self.tick(now)
+
+    def tick(self, now: float) -> None:
+        dt = self.loop.period_s
+        self.vehicle.poll(now)
+        for msg, _addr in self.fleet.recv():
+            self.inbox.handle(msg, now)
+        for reply in self.inbox.outbox:
+            self.fleet.send(reply)
+        self.inbox.outbox.clear()
+        self._housekeeping(now)
+
+        fix = self.vehicle.view.fix(self.inbox.origin, now)
+        states, rx = self.inbox.neighbour_lists()
+        self.state, out = node_step(self.state, self.cfg, now, dt, fix, self.inbox.broadcast,
+                                    self.inbox.broadcast_rx_s, self.inbox.formations, states, rx)
+        self._drive(now, out.active, out.command.speed_m_s, out.command.yaw_rate_rad_s)
+        if now >= self._next_state_s:
+            self._next_state_s = now + self.state_period_s
+            self.fleet.send(self.codec.pack(self.codec.state(out.state_msg)))
+            self.counters.states_sent += 1
+
+    # ------------------------------------------------------------ vehicle
+    def _mission(self, now: float) -> MissionState | None:
+        """The mission state if the broadcast is fresh, else None (failsafe)."""
+        bc = self.inbox.broadcast
+        if bc is None or now - self.inbox.broadcast_rx_s > self.cfg.node.broadcast_timeout_s:
+            return None
+        return bc.mission
+
+    def _drive(self, now: float, active: bool, speed: float, yaw_rate: float) -> None:
+        v = self.vehicle.view
+        mission = self._mission(now)
+        if mission == MissionState.ABORTED and not self.counters.aborted:
+            self.counters.aborted = True
+            log.warning("mission aborted by the ground station: holding, and never moving again")
+        if mission != self._last_mission:
+            log.info("mission state %s", "stale broadcast" if mission is None else mission.name)
+            self._last_mission = mission
+        if self.counters.aborted:
+            want = MODE_HOLD
+        elif mission == MissionState.RUNNING:
+            want = MODE_GUIDED
+        elif mission is None:
+            # broadcast stale: hold if we had been moving, otherwise leave the vehicle alone
+            want = MODE_HOLD if v.mode == MODE_GUIDED else None
+        elif mission == MissionState.IDLE:
+            want = None
+        else:
+            want = MODE_HOLD
+        self.want_mode = want
+        if want is not None and v.sysid is not None and now >= self._next_mode_s:
+            if v.mode != want:
+                self.vehicle.set_mode(want)
+                self.counters.mode_requests += 1
+                self._next_mode_s = now + MODE_RETRY_S
+            elif want == MODE_GUIDED and not v.armed:
+                self.vehicle.arm(True)
+                self.counters.arm_requests += 1
+                self._next_mode_s = now + MODE_RETRY_S
+        # speed and turn rate go out only while GUIDED and we mean it; zero unless active
+        if v.mode == MODE_GUIDED and v.armed and v.sysid is not None:
+            if not (active and want == MODE_GUIDED):
+                speed, yaw_rate = 0.0, 0.0
+            self.vehicle.speed_yaw_rate(speed, yaw_rate, int(now * 1000.0))
+            c = self.counters
+            c.commands_sent += 1
+            c.last_cmd = (speed, yaw_rate)
+            c.max_cmd_speed_m_s = max(c.max_cmd_speed_m_s, speed)
+            c.max_cmd_yaw_rate_rad_s = max(c.max_cmd_yaw_rate_rad_s, abs(yaw_rate))
+
+    def _housekeeping(self, now: float) -> None:
+        v = self.vehicle.view
+        if now >= self._next_hb_s:
+            self._next_hb_s = now + HEARTBEAT_PERIOD_S
+            self.vehicle.heartbeat()
+            self.fleet.send(self.codec.pack(self.codec.mod.MAVLink_heartbeat_message(
+                11, 8, 0, v.mode or 0, 4, 3)))
+        if v.sysid is not None and now >= self._next_rates_s and not self._rates_ok(now):
+            self._next_rates_s = now + RATE_RETRY_S
+            for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE):
+                self.vehicle.request_interval(msg_id, self.telemetry_rate_hz)
+
+    def _rates_ok(self, now: float) -> bool:
+        v = self.vehicle.view
+        fresh = 2.0 / self.telemetry_rate_hz + 0.5
+        return now - v.gpi_rx_s < fresh and now - v.attitude_rx_s < fresh
+
+    def status_line(self) -> str:
+        v = self.vehicle.view
+        mode = MODE_NAMES.get(v.mode, str(v.mode)) if v.mode is not None else "?"
+        return (f"vessel {self.cfg.vessel} mode {mode} {'armed' if v.armed else 'disarmed'} "
+                f"cmd {self.counters.last_cmd[0]:.2f} m/s {self.counters.last_cmd[1]:+.2f} rad/s")

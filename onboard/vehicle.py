@@ -1,0 +1,200 @@
+"""The vehicle side of the onboard process: the autopilot over MAVLink.
+
+Speaks only what ArduPilot Rover accepts (see shared notes): HEARTBEAT for
+mode and arming, MAV_CMD_DO_SET_MODE and MAV_CMD_COMPONENT_ARM_DISARM,
+MAV_CMD_SET_MESSAGE_INTERVAL for telemetry rates, and
+SET_POSITION_TARGET_LOCAL_NED with type_mask 1511 in MAV_FRAME_BODY_NED for
+forward speed and turn rate.  GLOBAL_POSITION_INT and ATTITUDE give the fix,
+converted to the fleet frame about the formation origin.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from pymavlink import mavutil
+
+from onboard.node import HullFix
+from usv_common.geo import Origin
+from usv_common.mavlink import dialect
+
+log = logging.getLogger(__name__)
+
+MODE_MANUAL, MODE_HOLD, MODE_LOITER, MODE_GUIDED = 0, 4, 5, 15
+MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL", 15: "GUIDED",
+              16: "INITIALISING"}
+TYPE_MASK_SPEED_YAW_RATE = 1511   # use vx, vy, yaw_rate; ignore position, accel, yaw
+MAV_FRAME_BODY_NED = 8
+COMPANION_COMPONENT = 191         # MAV_COMP_ID_ONBOARD_COMPUTER
+GCS_TYPES = {6}                   # MAV_TYPE_GCS: not a vehicle
+
+
+@dataclass
+class VehicleView:
+    """The latest the autopilot told us (local clock times)."""
+
+    sysid: int | None = None
+    compid: int = 1
+    heartbeat_rx_s: float = -math.inf
+    mode: int | None = None
+    armed: bool = False
+    lat_deg: float = math.nan
+    lon_deg: float = math.nan
+    speed_m_s: float = math.nan
+    gpi_rx_s: float = -math.inf
+    yaw_rad: float = math.nan
+    attitude_rx_s: float = -math.inf
+    gps_fix_type: int | None = None
+    last_statustext: str = ""
+
+    def fix(self, origin: Origin | None, now_s: float) -> HullFix | None:
+        """The hull fix in the fleet frame, timed by the older of position and attitude."""
+        if origin is None or self.sysid is None:
+            return None
+        if not all(math.isfinite(v) for v in (self.lat_deg, self.lon_deg, self.yaw_rad, self.speed_m_s)):
+            return None
+        x, y = origin.to_local(self.lat_deg, self.lon_deg)
+        return HullFix(min(self.gpi_rx_s, self.attitude_rx_s), x, y, self.yaw_rad, self.speed_m_s)
+
+
+class VehicleLink:
+    """A pymavlink connection with its own MAVLink 2 codec of the fleet dialect."""
+
+    MAX_READS = 256
+
+    def __init__(self, connection: str, sysid: int, compid: int = COMPANION_COMPONENT) -> None:
+        self.connection = connection
+        mod = dialect.load()
+        self.mod = mod
+        self.conn = mavutil.mavlink_connection(connection, source_system=sysid, source_component=compid,
+                                               autoreconnect=True)
+        self.conn.mav = mod.MAVLink(self.conn, srcSystem=sysid, srcComponent=compid)
+        self.conn.mav.robust_parsing = True
+        self.conn.WIRE_PROTOCOL_VERSION = "2.0"
+        self.conn.first_byte = False
+        self.view = VehicleView()
+        self.bad = 0
+        self.rate_acks: dict[int, int] = {}
+        self._handlers: dict[str, Callable[[Any, float], None]] = {
+            "HEARTBEAT": self._on_heartbeat,
+            "GLOBAL_POSITION_INT": self._on_gpi,
+            "ATTITUDE": self._on_attitude,
+            "GPS_RAW_INT": self._on_gps_raw,
+            "COMMAND_ACK": self._on_ack,
+            "STATUSTEXT": self._on_statustext,
+        }
+
+    @property
+    def mav(self) -> Any:
+        return self.conn.mav
+
+    def poll(self, now_s: float) -> list[Any]:
+        """Handle every pending message; return them (for logs)."""
+        got = []
+        for _ in range(self.MAX_READS):
+            try:
+                msg = self.conn.recv_msg()
+            except Exception as exc:  # serial hiccups, bad frames: count and go on
+                self.bad += 1
+                log.debug("vehicle recv: %r", exc)
+                break
+            if msg is None:
+                break
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.bad += 1
+                continue
+            h = self._handlers.get(kind)
+            if h is not None:
+                try:
+                    h(msg, now_s)
+                except Exception as exc:
+                    self.bad += 1
+                    log.debug("vehicle handler %s: %r", kind, exc)
+            got.append(msg)
+        return got
+
+    def _is_vehicle(self, msg: Any) -> bool:
+        return self.view.sysid is not None and msg.get_srcSystem() == self.view.sysid
+
+    def _on_heartbeat(self, m: Any, now_s: float) -> None:
+        if m.type in GCS_TYPES or m.get_srcComponent() == COMPANION_COMPONENT:
+            return
+        v = self.view
+        if v.sysid is None:
+            v.sysid, v.compid = m.get_srcSystem(), m.get_srcComponent()
+            log.info("vehicle found: system %d component %d type %d", v.sysid, v.compid, m.type)
+        if not self._is_vehicle(m):
+            return
+        v.heartbeat_rx_s = now_s
+        v.mode = int(m.custom_mode)
+        v.armed = bool(m.base_mode & 128)
+
+    def _on_gpi(self, m: Any, now_s: float) -> None:
+        if not self._is_vehicle(m):
+            return
+        lat, lon = m.lat * 1e-7, m.lon * 1e-7
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) or (m.lat == 0 and m.lon == 0):
+            return
+        v = self.view
+        v.lat_deg, v.lon_deg = lat, lon
+        v.speed_m_s = math.hypot(m.vx, m.vy) * 0.01
+        v.gpi_rx_s = now_s
+
+    def _on_attitude(self, m: Any, now_s: float) -> None:
+        if not self._is_vehicle(m) or not math.isfinite(m.yaw):
+            return
+        self.view.yaw_rad = float(m.yaw)
+        self.view.attitude_rx_s = now_s
+
+    def _on_gps_raw(self, m: Any, now_s: float) -> None:
+        if self._is_vehicle(m):
+            self.view.gps_fix_type = int(m.fix_type)
+
+    def _on_ack(self, m: Any, now_s: float) -> None:
+        if m.command == 511:  # MAV_CMD_SET_MESSAGE_INTERVAL
+            self.rate_acks[-1] = int(m.result)
+
+    def _on_statustext(self, m: Any, now_s: float) -> None:
+        text = m.text if isinstance(m.text, str) else bytes(m.text).decode("ascii", "replace")
+        self.view.last_statustext = text.rstrip("\x00")
+        log.info("vehicle says: %s", self.view.last_statustext)
+
+    # ------------------------------------------------------------ commands
+    def _target(self) -> tuple[int, int]:
+        return (self.view.sysid or 1), self.view.compid
+
+    def _send(self, msg: Any) -> None:
+        try:
+            self.conn.mav.send(msg)
+        except Exception as exc:  # a dead link must not kill the loop; staleness is seen by the caller
+            log.debug("vehicle send: %r", exc)
+
+    def set_mode(self, mode: int) -> None:
+        s, c = self._target()
+        self._send(self.mod.MAVLink_command_long_message(s, c, 176, 0, 1, float(mode), 0, 0, 0, 0, 0))
+
+    def arm(self, arm: bool) -> None:
+        s, c = self._target()
+        self._send(self.mod.MAVLink_command_long_message(s, c, 400, 0, 1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0))
+
+    def request_interval(self, msg_id: int, rate_hz: float) -> None:
+        s, c = self._target()
+        self._send(self.mod.MAVLink_command_long_message(s, c, 511, 0, float(msg_id), 1e6 / rate_hz, 0, 0, 0, 0, 0))
+
+    def speed_yaw_rate(self, speed_m_s: float, yaw_rate_rad_s: float, time_boot_ms: int) -> None:
+        s, c = self._target()
+        self._send(self.mod.MAVLink_set_position_target_local_ned_message(
+            time_boot_ms & 0xFFFFFFFF, s, c, MAV_FRAME_BODY_NED, TYPE_MASK_SPEED_YAW_RATE,
+            0.0, 0.0, 0.0, speed_m_s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_rate_rad_s))
+
+    def heartbeat(self) -> None:
+        self._send(self.mod.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3))  # ONBOARD_CONTROLLER, INVALID ap
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except Exception:
+            pass

@@ -1,0 +1,62 @@
+"""SITL: the ground station, onboard processes and simulated vessels as separate OS
+processes on 127.0.0.1 (ports chosen by the OS), judged from the tlog by the same
+metrics as the lockstep run of the same mission.
+
+Agreement tolerances with the lockstep run (stated here, reported in the issue note):
+time to form within 15 s, steady formation error within 0.1 m of the lockstep's,
+final neighbour distances within 0.1 m of each other.
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundstation.lockstep import simulate
+from groundstation.metrics import compute_metrics
+from groundstation.scenario import load_scenario
+from tests.sitl_helpers import assert_no_orphans, run_sitl
+
+SC = Path(__file__).parent.parent / "config" / "scenarios"
+pytestmark = pytest.mark.sitl
+
+
+def compressed(tmp_path: Path, name: str, replace: dict[str, str]) -> Path:
+    text = (SC / f"{name}.yaml").read_text()
+    for a, b in replace.items():
+        assert a in text
+        text = text.replace(a, b)
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(text)
+    return p
+
+
+def check_against_lockstep(path: Path, m: dict) -> None:
+    ls = compute_metrics(simulate(load_scenario(path)))
+    assert m["time_to_form_s"] is not None and abs(m["time_to_form_s"] - ls["time_to_form_s"]) <= 15.0
+    assert abs(m["formation_error_m"]["max"] - ls["formation_error_m"]["max"]) <= 0.1
+    np.testing.assert_allclose(sorted(m["final_distances_m"].values()), sorted(ls["final_distances_m"].values()),
+                               atol=0.1)
+
+
+def test_three_line_over_mavlink(tmp_path):
+    path = compressed(tmp_path, "three_line", {"duration_s: 200": "duration_s: 120"})
+    code, m, pids = run_sitl(path, tmp_path / "run", speedup=5.0)
+    assert_no_orphans(pids)
+    assert code == 0 and m is not None
+    assert m["min_separation_m"] >= 2.5
+    assert m["formation_error_m"]["max"] is not None and m["formation_error_m"]["max"] <= 0.2
+    check_against_lockstep(path, m)
+    assert (tmp_path / "run" / "mission.tlog").stat().st_size > 0
+
+
+def test_shape_change_over_mavlink(tmp_path):
+    path = compressed(tmp_path, "shape_change", {"duration_s: 420": "duration_s: 230",
+                                                 "t_s: 200, shape: line": "t_s: 110, shape: line",
+                                                 "t_s: 300, shape: triangle": "t_s: 170, shape: triangle"})
+    code, m, pids = run_sitl(path, tmp_path / "run", speedup=5.0)
+    assert_no_orphans(pids)
+    assert code == 0 and m is not None
+    assert m["min_separation_m"] >= 2.5
+    assert m["formation_error_m"]["max"] is not None and m["formation_error_m"]["max"] <= 0.2
+    assert len(m["settle_times_s"]) == 2 and all(s is not None and s <= 60 for s in m["settle_times_s"])
+    check_against_lockstep(path, m)

@@ -1,0 +1,173 @@
+"""Between the typed messages of usv_common.messages and the fleet dialect.
+
+SI and the fleet frame inside; MAVLink's own units only here.  Decoders
+validate every field (finite, in range) and return None for a message to
+reject; the caller counts rejections.  One FleetCodec per link endpoint
+(its own MAVLink object: sequence numbers, signing), no module globals.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+from usv_common.mavlink import dialect
+from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
+from usv_common.virtual_structure import Shape, StructureFrame
+
+CHUNK = 12                 # slots per USV_SHAPE message (array size in usvfleet.xml)
+NO_SLOT = 255
+MAX_ABS_M = 1.0e6          # positions beyond 1000 km of the origin are not ours
+MAX_ABS_SPEED = 100.0      # m/s, m/s^2, rad/s: anything larger is corrupt
+MAX_SCALE = 100.0
+
+
+def _finite(*v: float) -> bool:
+    return all(math.isfinite(x) for x in v)
+
+
+@dataclass
+class FleetCodec:
+    """Encode and decode the fleet's messages for one endpoint (system id, component id)."""
+
+    system_id: int
+    component_id: int
+    mod: Any = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.mod is None:
+            self.mod = dialect.load()
+        self.mav = self.mod.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
+        self.mav.robust_parsing = True
+
+    # ------------------------------------------------------------ encode
+    def structure(self, bc: StructureBroadcast) -> Any:
+        f = bc.frame
+        return self.mod.MAVLink_usv_structure_message(
+            int(max(0.0, bc.time_s) * 1e6), bc.shape_version, int(bc.mission), f.x_m, f.y_m, f.vx_m_s, f.vy_m_s,
+            f.ax_m_s2, f.ay_m_s2, f.heading_rad, f.heading_rate_rad_s, f.heading_accel_rad_s2, f.scale,
+            f.scale_rate_1_s)
+
+    def shape(self, ann: ShapeAnnouncement) -> list[Any]:
+        slots = ann.shape.slots
+        name = ann.shape.name.encode("ascii", "replace")[:16]
+        out = []
+        for off in range(0, len(slots), CHUNK):
+            part = slots[off:off + CHUNK]
+            n = len(part)
+            pad = CHUNK - n
+            xs = [float(s[0]) for s in part] + [0.0] * pad
+            ys = [float(s[1]) for s in part] + [0.0] * pad
+            asg = list(ann.assignment[off:off + CHUNK]) + [0] * pad
+            out.append(self.mod.MAVLink_usv_shape_message(ann.version, len(slots), off, n, name, xs, ys, asg))
+        return out
+
+    def shape_ack(self, version: int, vessel: int) -> Any:
+        return self.mod.MAVLink_usv_shape_ack_message(version, vessel)
+
+    def state(self, vs: VesselState) -> Any:
+        return self.mod.MAVLink_usv_state_message(
+            int(max(0.0, vs.time_s) * 1e6), max(0, vs.shape_version), int(vs.health) & 0xFFFF, vs.vessel,
+            vs.slot if 0 <= vs.slot < NO_SLOT else NO_SLOT, vs.leader_x_m, vs.leader_y_m, vs.leader_vx_m_s,
+            vs.leader_vy_m_s, vs.hull_x_m, vs.hull_y_m, vs.yaw_rad, vs.speed_m_s, vs.target_x_m, vs.target_y_m,
+            vs.cmd_speed_m_s, vs.cmd_yaw_rate_rad_s)
+
+    def origin(self, lat_deg: float, lon_deg: float, alt_m: float, time_s: float = 0.0) -> Any:
+        return self.mod.MAVLink_gps_global_origin_message(int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)),
+                                                          int(round(alt_m * 1000.0)), int(time_s * 1e6))
+
+    def pack(self, msg: Any) -> bytes:
+        return bytes(msg.pack(self.mav))
+
+    def parse(self, data: bytes) -> list[Any]:
+        """Every message in data (robust: bad bytes are returned as BAD_DATA messages)."""
+        return self.mav.parse_buffer(data) or []
+
+
+# ---------------------------------------------------------------- decode
+def decode_structure(m: Any) -> StructureBroadcast | None:
+    """USV_STRUCTURE -> StructureBroadcast, or None if a field is non-finite or out of range."""
+    vals = (m.x, m.y, m.vx, m.vy, m.ax, m.ay, m.heading, m.heading_rate, m.heading_accel, m.scale, m.scale_rate)
+    if not _finite(*vals):
+        return None
+    if abs(m.x) > MAX_ABS_M or abs(m.y) > MAX_ABS_M:
+        return None
+    if any(abs(v) > MAX_ABS_SPEED for v in vals[2:9]) or abs(m.scale_rate) > MAX_ABS_SPEED:
+        return None
+    if not 0.0 < m.scale <= MAX_SCALE or abs(m.heading) > 4.0 * math.pi:
+        return None
+    try:
+        mission = MissionState(m.mission)
+    except ValueError:
+        return None
+    frame = StructureFrame(m.x, m.y, m.vx, m.vy, m.ax, m.ay, m.heading, m.heading_rate, m.heading_accel,
+                           m.scale, m.scale_rate, 0.0)
+    return StructureBroadcast(m.time_usec * 1e-6, mission, m.shape_version, frame)
+
+
+def decode_state(m: Any, max_vessels: int = 254) -> VesselState | None:
+    """USV_STATE -> VesselState, or None if out of range (NaN leader/hull is allowed: 'no fix')."""
+    if m.vessel >= max_vessels:
+        return None
+    core = (m.leader_x, m.leader_y, m.hull_x, m.hull_y, m.yaw)
+    rates = (m.leader_vx, m.leader_vy, m.speed, m.cmd_speed, m.cmd_yaw_rate)
+    if not _finite(*rates) or any(abs(v) > MAX_ABS_SPEED for v in rates):
+        return None
+    if any(math.isinf(v) or (math.isfinite(v) and abs(v) > MAX_ABS_M) for v in core + (m.target_x, m.target_y)):
+        return None
+    slot = -1 if m.slot == NO_SLOT else m.slot
+    return VesselState(m.time_usec * 1e-6, m.vessel, slot, m.leader_x, m.leader_y, m.leader_vx, m.leader_vy,
+                       m.hull_x, m.hull_y, m.yaw, m.speed, m.health, m.shape_version, m.target_x, m.target_y,
+                       m.cmd_speed, m.cmd_yaw_rate)
+
+
+class ShapeAssembler:
+    """Collects USV_SHAPE chunks; returns the announcement once a version is complete and valid."""
+
+    def __init__(self, max_slots: int = 254) -> None:
+        self.max_slots = max_slots
+        self._parts: dict[int, dict[int, Any]] = {}
+        self.done: dict[int, ShapeAnnouncement] = {}
+        self.rejected = 0
+
+    def add(self, m: Any) -> ShapeAnnouncement | None:
+        if m.version in self.done:
+            return None
+        if not (0 < m.count <= self.max_slots and 0 < m.n <= CHUNK and m.offset + m.n <= m.count
+                and m.offset % CHUNK == 0):
+            self.rejected += 1
+            return None
+        if not _finite(*m.slot_x[:m.n], *m.slot_y[:m.n]) or any(a >= m.count for a in m.assignment[:m.n]):
+            self.rejected += 1
+            return None
+        parts = self._parts.setdefault(m.version, {})
+        first = next(iter(parts.values()), None)
+        if first is not None and first.count != m.count:
+            self.rejected += 1
+            return None
+        parts[m.offset] = m
+        need = range(0, m.count, CHUNK)
+        if not all(o in parts for o in need):
+            return None
+        slots: list[tuple[float, float]] = []
+        assignment: list[int] = []
+        for o in need:
+            p = parts[o]
+            slots += [(float(p.slot_x[k]), float(p.slot_y[k])) for k in range(p.n)]
+            assignment += [int(a) for a in p.assignment[:p.n]]
+        del self._parts[m.version]
+        if len(slots) != m.count or sorted(assignment) != list(range(m.count)):
+            self.rejected += 1
+            return None
+        name = m.name if isinstance(m.name, str) else bytes(m.name).decode("ascii", "replace")
+        ann = ShapeAnnouncement(m.version, Shape(name.rstrip("\x00"), tuple(slots)), tuple(assignment))
+        self.done[m.version] = ann
+        # keep only the recent versions
+        for v in sorted(self.done)[:-4]:
+            del self.done[v]
+        return ann
+
+
+def encode_all(codec: FleetCodec, msgs: Iterable[Any]) -> bytes:
+    """Pack several messages into one buffer."""
+    return b"".join(codec.pack(m) for m in msgs)

@@ -1,0 +1,63 @@
+<?xml version="1.0"?>
+<!-- The usv-formation fleet dialect: common.xml plus the virtual-structure messages.
+     Private message ids 40100-40199 (no public dialect uses this block).
+     Frame: local tangent plane about the formation origin (GPS_GLOBAL_ORIGIN),
+     x north, y east, headings clockwise from north. -->
+<mavlink>
+  <include>common.xml</include>
+  <messages>
+    <message id="40100" name="USV_STRUCTURE">
+      <description>The virtual structure, broadcast by the ground station once per tick (10 Hz default). Each vessel derives its own structure point from it and the USV_SHAPE of shape_version (eqs. 4-6, 13-14). Its size does not depend on the fleet's.</description>
+      <field type="uint64_t" name="time_usec" units="us">Ground-station monotonic clock.</field>
+      <field type="uint16_t" name="shape_version">Version of the USV_SHAPE in force.</field>
+      <field type="uint8_t" name="mission">Mission state: 0 idle, 1 running, 2 hold, 3 aborted, 4 done.</field>
+      <field type="float" name="x" units="m">Reference point, north of the formation origin.</field>
+      <field type="float" name="y" units="m">Reference point, east of the formation origin.</field>
+      <field type="float" name="vx" units="m/s">Reference velocity, north.</field>
+      <field type="float" name="vy" units="m/s">Reference velocity, east.</field>
+      <field type="float" name="ax" units="m/s/s">Reference acceleration, north.</field>
+      <field type="float" name="ay" units="m/s/s">Reference acceleration, east.</field>
+      <field type="float" name="heading" units="rad">Formation heading, clockwise from north.</field>
+      <field type="float" name="heading_rate" units="rad/s">Formation turn rate, positive clockwise.</field>
+      <field type="float" name="heading_accel" units="rad/s/s">Formation turn acceleration.</field>
+      <field type="float" name="scale">Formation scale l (eq. 6).</field>
+      <field type="float" name="scale_rate" units="1/s">Rate of change of the scale.</field>
+    </message>
+    <message id="40101" name="USV_SHAPE">
+      <description>One chunk of a formation version: slots (body frame, x ahead, y starboard, at scale 1) and the vessel-to-slot assignment. Sent when the shape or assignment changes, repeated until every vessel acknowledges the version with USV_SHAPE_ACK.</description>
+      <field type="uint16_t" name="version">Formation version.</field>
+      <field type="uint8_t" name="count">Number of slots (and vessels) in the formation.</field>
+      <field type="uint8_t" name="offset">Index of the first slot (and vessel) in this chunk.</field>
+      <field type="uint8_t" name="n">Number of slots (and vessels) in this chunk (at most 12).</field>
+      <field type="char[16]" name="name">Shape name.</field>
+      <field type="float[12]" name="slot_x" units="m">Slot offset + k, ahead of the reference point.</field>
+      <field type="float[12]" name="slot_y" units="m">Slot offset + k, to starboard of the reference point.</field>
+      <field type="uint8_t[12]" name="assignment">Slot index of vessel offset + k (vessel v has system id v + 1).</field>
+    </message>
+    <message id="40102" name="USV_SHAPE_ACK">
+      <description>A vessel has every chunk of this formation version and the formation origin.</description>
+      <field type="uint16_t" name="version">Formation version received complete.</field>
+      <field type="uint8_t" name="vessel">Vessel index (system id - 1).</field>
+    </message>
+    <message id="40103" name="USV_STATE">
+      <description>A vessel's state, published by its onboard process (5 Hz default) and forwarded to the other vessels by the ground station, for the repulsion between neighbours and for the record.</description>
+      <field type="uint64_t" name="time_usec" units="us">Vessel's monotonic clock.</field>
+      <field type="uint16_t" name="shape_version">Formation version the vessel is following.</field>
+      <field type="uint16_t" name="health">Health bits: 1 no broadcast, 2 no fix, 4 bad input, 8 no shape, 16 saturated.</field>
+      <field type="uint8_t" name="vessel">Vessel index (system id - 1).</field>
+      <field type="uint8_t" name="slot">Slot index followed, 255 if none.</field>
+      <field type="float" name="leader_x" units="m">Virtual leader, north.</field>
+      <field type="float" name="leader_y" units="m">Virtual leader, east.</field>
+      <field type="float" name="leader_vx" units="m/s">Virtual leader velocity, north.</field>
+      <field type="float" name="leader_vy" units="m/s">Virtual leader velocity, east.</field>
+      <field type="float" name="hull_x" units="m">Hull position, north.</field>
+      <field type="float" name="hull_y" units="m">Hull position, east.</field>
+      <field type="float" name="yaw" units="rad">Hull heading, clockwise from north.</field>
+      <field type="float" name="speed" units="m/s">Hull speed over ground.</field>
+      <field type="float" name="target_x" units="m">Structure point, north (NaN if none).</field>
+      <field type="float" name="target_y" units="m">Structure point, east (NaN if none).</field>
+      <field type="float" name="cmd_speed" units="m/s">Forward speed commanded this tick.</field>
+      <field type="float" name="cmd_yaw_rate" units="rad/s">Turn rate commanded this tick, positive clockwise.</field>
+    </message>
+  </messages>
+</mavlink>
