@@ -51,10 +51,10 @@ def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
             continue
         present = [x for x in v if x is not None]
         out[key] = (min(present) if key in _WORST_MIN else max(present)) if present else None
-    for key in ("formation_error_m", "tracking_error_m"):
+    for key in ("formation_error_m", "tracking_error_m", "avoidance_formation_error_m"):
         stats: dict[str, float | None] = {}
         for s in ("max", "rms"):
-            present = [r[key][s] for r in runs if r[key][s] is not None]
+            present = [r[key][s] for r in runs if r[key] and r[key][s] is not None]
             stats[s] = max(present) if len(present) == len(runs) else None
         out[key] = stats
     rg = vals("reached_goal")
@@ -94,6 +94,9 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
     ]
     if m.get("min_obstacle_clearance_m") is not None:
         lines.append(f"  obstacle clearance {_fmt(m['min_obstacle_clearance_m'], 'm', 2)} (hull centre to obstacle edge)")
+        av = m.get("avoidance_formation_error_m")
+        if av:
+            lines.append(f"  formation error near obstacles  max {_fmt(av['max'], 'm')}  rms {_fmt(av['rms'], 'm')}")
     if m.get("reached_goal") is not None:
         lines.append(f"  reached goal       {_fmt(m['reached_goal'])}  after {_fmt(m['time_to_goal_s'], 's', 1)}")
     if "runs" not in m:

@@ -63,6 +63,8 @@ _TIE_EPS = 1e-9
 _FLAT_EPS = 1e-9
 # Safety slack (m) of the exact obstacle pruning bound.
 _PRUNE_SLACK_M = 1e-6
+# Work arrays of at most this many float64 (< 128 KiB, glibc's mmap threshold) are recycled, not faulted in.
+_BLOCK_ELEMENTS = 16000
 
 
 class DwaInputError(UsvError, ValueError):
@@ -272,96 +274,147 @@ def check_inputs(state: DwaState, goal_xy: tuple[float, float], obstacles: np.nd
     return obs
 
 
-def _edge_distance(px: np.ndarray, py: np.ndarray, ox: np.ndarray, oy: np.ndarray,
-                   sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
-    """Distance (m) from points p to the segments o -> o + s (broadcast arrays).
+def _capsule_distance(ex: np.ndarray, ey: np.ndarray, sx: float, sy: float) -> np.ndarray:
+    """Distance (m) from points at (ex, ey) relative to an obstacle's centre to the segment 0 -> (sx, sy).
 
-    A static obstacle has s = 0 and this is the distance to its centre.
+    The segment is where the obstacle's centre will be over the next
+    moving_margin_s (a point for a static obstacle).  ex, ey are overwritten.
     """
-    ddx = px - ox
-    ddy = py - oy
     ss = sx * sx + sy * sy
-    safe = np.where(ss > 0.0, ss, 1.0)
-    u = np.where(ss > 0.0, (ddx * sx + ddy * sy) / safe, 0.0)
-    u = np.minimum(np.maximum(u, 0.0), 1.0)
-    ex = ddx - u * sx
-    ey = ddy - u * sy
-    return np.sqrt(ex * ex + ey * ey)
+    if ss > 0.0:
+        u = (ex * sx + ey * sy) / ss
+        np.clip(u, 0.0, 1.0, out=u)
+        ex -= u * sx
+        ey -= u * sy
+    np.multiply(ex, ex, out=ex)
+    np.multiply(ey, ey, out=ey)
+    np.add(ex, ey, out=ex)
+    return np.sqrt(ex)
 
 
 def point_clearance(x_m: float, y_m: float, obstacles: np.ndarray, body_radius_m: float,
                     saturation_m: float, moving_margin_s: float = 0.0) -> float:
     """Clearance (m) of the body at (x, y) now, saturated. obstacles (K, 5)."""
-    if len(obstacles) == 0:
-        return saturation_m
-    d = _edge_distance(np.float64(x_m), np.float64(y_m), obstacles[:, 0], obstacles[:, 1],
-                       obstacles[:, 3] * moving_margin_s, obstacles[:, 4] * moving_margin_s)
-    c = (d - obstacles[:, 2]) - body_radius_m
-    return float(min(saturation_m, float(c.min())))
+    c = saturation_m
+    for ox, oy, r, vx, vy in obstacles.tolist():
+        ex = np.array([x_m - ox])
+        ey = np.array([y_m - oy])
+        d = float(_capsule_distance(ex, ey, vx * moving_margin_s, vy * moving_margin_s)[0])
+        c = min(c, (d - r) - body_radius_m)
+    return float(c)
 
 
-def _rollout(state: DwaState, v: np.ndarray, w: np.ndarray, n: int, dt: float
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (15) for every (v, w) pair. v (V,), w (W,) -> x, y of shape (n, V * W) and end yaw (W,).
+@dataclass(frozen=True)
+class _Trajectories:
+    """Per-sample results of the rollouts (S,): clearance, end point relative to the goal, closest approach."""
 
-    Sample s = i * W + j pairs v[i] with w[j].  With v constant along a
-    trajectory, x_k = x_0 + (v dt) * sum_{j<k} cos(yaw_j): the sums of cos and
-    sin depend on w only (shape (n, W)); the loop reference computes the
-    same expression, in the same order, so both get the same positions.
+    clearance_m: np.ndarray
+    end_x_m: np.ndarray
+    end_y_m: np.ndarray
+    goal_min_m: np.ndarray | None
+    yaw_end_rad: np.ndarray
+
+
+def _trajectories(state: DwaState, v: np.ndarray, w: np.ndarray, n: int, dt: float, goal_xy: tuple[float, float],
+                  obstacles: np.ndarray, body_radius_m: float, saturation_m: float, moving_margin_s: float,
+                  goal_reach_m: float | None) -> _Trajectories:
+    """Roll out eq. (15) for every (v, w) pair and reduce each trajectory to what the scoring needs.
+
+    Sample s = i * W + j pairs v[i] (V,) with w[j] (W,).  With v constant
+    along a trajectory, x_k - x_0 = (v dt) * sum_{j<k} cos(yaw_j): the sums of
+    cos and sin depend on w only, shape (n, W).  The loop reference computes
+    the same expressions in the same order, so both get the same numbers.
+
+    Clearance: obstacles (K, 5) move at constant velocity; a moving one is the
+    capsule swept by its circle from where it is at each step to
+    moving_margin_s later.  goal_min_m (the closest approach to the goal) is
+    computed only when goal_reach_m is given and some sample may come that
+    close (else None: no sample arrives).  Arrays of shape (n, block) are worked on in
+    place, in blocks of samples small enough (< 128 KiB) that the allocator
+    recycles them: fresh large temporaries cost page faults that dominate the
+    arithmetic.
     """
     nv, nw = len(v), len(w)
+    s_count = nv * nw
     inc = np.empty((n, nw))
     inc[0] = state.yaw_rad
     inc[1:] = w * dt
-    yaw = np.cumsum(inc, axis=0)                       # (n, W): yaw before each step
-    yaw_end = yaw[-1] + w * dt                         # (W,)
-    sum_cos = np.cumsum(np.cos(yaw), axis=0)           # (n, W)
+    yaw = np.cumsum(inc, axis=0)                               # (n, W): yaw before each step
+    sum_cos = np.cumsum(np.cos(yaw), axis=0)                   # (n, W)
     sum_sin = np.cumsum(np.sin(yaw), axis=0)
-    # Laid out as (n, S) with S innermost: numpy is fast on long inner loops.
-    # In place: fresh large temporaries cost page faults that dominate the arithmetic.
-    vdt = np.repeat(v * dt, nw)[None, :]               # (1, S)
-    x = np.tile(sum_cos, (1, nv))                      # (n, S)
-    y = np.tile(sum_sin, (1, nv))
-    np.multiply(vdt, x, out=x)
-    np.multiply(vdt, y, out=y)
-    x += state.x_m
-    y += state.y_m
-    return x, y, yaw_end
-
-
-def _clearance(x: np.ndarray, y: np.ndarray, obstacles: np.ndarray, body_radius_m: float,
-               saturation_m: float, dt: float, moving_margin_s: float) -> np.ndarray:
-    """Trajectory clearance (m), saturated. x, y (n, S); obstacles (K, 5) -> (S,).
-
-    Obstacles move at constant velocity; a moving one is the capsule swept by
-    its circle from where it is at each step to moving_margin_s later.
-    """
-    n, s = x.shape
-    out = np.full(s, saturation_m)
-    if len(obstacles) == 0:
-        return out
-    t = dt * np.arange(1, n + 1)                                            # (n,)
-    moving = (obstacles[:, 3] != 0.0) | (obstacles[:, 4] != 0.0)
-    for group, is_moving in ((obstacles[~moving], False), (obstacles[moving], True)):
-        if len(group) == 0:
-            continue
-        # Laid out as (K, n, S), samples innermost.
-        ox = (group[:, 0][:, None] + group[:, 3][:, None] * t[None, :])[:, :, None]   # (K, n, 1)
-        oy = (group[:, 1][:, None] + group[:, 4][:, None] * t[None, :])[:, :, None]
-        if is_moving and moving_margin_s > 0.0:
-            sx = (group[:, 3] * moving_margin_s)[:, None, None]
-            sy = (group[:, 4] * moving_margin_s)[:, None, None]
-            d_min = _edge_distance(x[None], y[None], ox, oy, sx, sy).min(axis=1)        # (K, S)
+    vdt = np.repeat(v * dt, nw)                                # (S,)
+    t = (dt * np.arange(1, n + 1))[:, None]                    # (n, 1)
+    rows = obstacles.tolist()
+    rel = []                                                   # start relative to each obstacle, per step
+    for ox, oy, _, vx, vy in rows:
+        if vx != 0.0 or vy != 0.0:
+            rel.append((state.x_m - (ox + vx * t), state.y_m - (oy + vy * t), vx * moving_margin_s,
+                        vy * moving_margin_s))
         else:
-            ddx = x[None] - ox                                                          # (K, n, S)
-            ddy = y[None] - oy
-            np.multiply(ddx, ddx, out=ddx)
-            np.multiply(ddy, ddy, out=ddy)
-            np.add(ddx, ddy, out=ddx)
-            d_min = np.sqrt(ddx.min(axis=1))                       # sqrt is monotone
-        c = (d_min - group[:, 2][:, None]) - body_radius_m
-        out = np.minimum(out, c.min(axis=0))
-    return out
+            rel.append((state.x_m - ox, state.y_m - oy, 0.0, 0.0))
+    gx_rel = state.x_m - float(goal_xy[0])
+    gy_rel = state.y_m - float(goal_xy[1])
+
+    clearance = np.full(s_count, saturation_m)
+    end_x = np.empty(s_count)
+    end_y = np.empty(s_count)
+    goal_min = None
+    if goal_reach_m is not None:
+        # Closest approach to the goal, only if some turn-rate column may come within reach of it.
+        bound = _column_lower_bound(sum_cos, sum_sin, gx_rel, gy_rel, float(vdt.min()), float(vdt.max()))
+        if float(bound.min()) <= goal_reach_m + _PRUNE_SLACK_M:
+            goal_min = np.empty(s_count)
+    rows_per_block = max(1, _BLOCK_ELEMENTS // (n * nw))      # whole speed rows of W samples
+    for i0 in range(0, nv, rows_per_block):
+        nrow = min(rows_per_block, nv - i0)
+        sl = slice(i0 * nw, (i0 + nrow) * nw)
+        dx = np.tile(sum_cos, (1, nrow))                       # (n, B) displacement from the start
+        dy = np.tile(sum_sin, (1, nrow))
+        np.multiply(dx, vdt[sl], out=dx)
+        np.multiply(dy, vdt[sl], out=dy)
+        end_x[sl] = dx[-1] + gx_rel
+        end_y[sl] = dy[-1] + gy_rel
+        ex = np.empty_like(dx)
+        ey = np.empty_like(dy)
+        out = clearance[sl]
+        for (_, _, r, _, _), (rx, ry, sx, sy) in zip(rows, rel):
+            np.add(dx, rx, out=ex)                             # position relative to the obstacle
+            np.add(dy, ry, out=ey)
+            if sx == 0.0 and sy == 0.0:
+                np.multiply(ex, ex, out=ex)
+                np.multiply(ey, ey, out=ey)
+                np.add(ex, ey, out=ex)
+                d_min = np.sqrt(ex.min(axis=0))                # sqrt is monotone
+            else:
+                d_min = _capsule_distance(ex, ey, sx, sy).min(axis=0)
+            c = (d_min - r) - body_radius_m
+            np.minimum(out, c, out=out)
+        if goal_min is not None:
+            np.add(dx, gx_rel, out=ex)                         # position relative to the goal
+            np.add(dy, gy_rel, out=ey)
+            np.multiply(ex, ex, out=ex)
+            np.multiply(ey, ey, out=ey)
+            np.add(ex, ey, out=ex)
+            goal_min[sl] = np.sqrt(ex.min(axis=0))
+    yaw_end = np.tile(yaw[-1] + w * dt, nv)
+    return _Trajectories(clearance, end_x, end_y, goal_min, yaw_end)
+
+
+def _column_lower_bound(cx: np.ndarray, cy: np.ndarray, rx: float, ry: float, u_lo: float, u_hi: float
+                        ) -> np.ndarray:
+    """Per turn-rate column, a lower bound (m) on the distance from any sample's steps to a point.
+
+    Steps of sample (i, j) sit at start + u_i (cx, cy)[k, j] with u_i = v_i dt
+    in [u_lo, u_hi]; (rx, ry) is the start relative to the point.  Minimises
+    |(rx, ry) + u (cx, cy)| over u in the interval (exact), then over steps.
+    cx, cy (n, W) -> (W,).
+    """
+    cc = cx * cx + cy * cy
+    u = -(rx * cx + ry * cy) / np.where(cc > 0.0, cc, 1.0)
+    np.clip(u, u_lo, u_hi, out=u)
+    ex = rx + u * cx
+    ey = ry + u * cy
+    return np.sqrt((ex * ex + ey * ey).min(axis=0))
 
 
 def _prune(state: DwaState, obstacles: np.ndarray, reach_m_s: float, horizon_s: float,
@@ -394,22 +447,28 @@ def _normalise(term: np.ndarray, mask: np.ndarray, floor: float) -> np.ndarray:
 
     Shape (S,).
     """
-    out = np.zeros_like(term)
     vals = term[mask]
     lo = float(vals.min())
     hi = float(vals.max())
     span = hi - lo
-    if span > _FLAT_EPS:
-        out[mask] = (vals - lo) / max(span, floor)
-    return out
+    if span <= _FLAT_EPS:
+        return np.zeros_like(term)
+    return np.where(mask, (term - lo) / max(span, floor), 0.0)
 
 
 def dwa_evaluate(state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
                  body_radius_m: float, rim_radius_m: float, rim_speed_limit_m_s: float,
                  params: DwaParams, prefer_turn_sign: int = 0) -> DwaEvaluation:
     """Score every sample of the window (no goal-tolerance shortcut). See the module docstring."""
-    p = params
     obs = check_inputs(state, goal_xy, obstacles, body_radius_m)
+    return _evaluate(state, goal_xy, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s, params,
+                     prefer_turn_sign)
+
+
+def _evaluate(state: DwaState, goal_xy: tuple[float, float], obs: np.ndarray, body_radius_m: float,
+              rim_radius_m: float, rim_speed_limit_m_s: float, p: DwaParams,
+              prefer_turn_sign: int) -> DwaEvaluation:
+    """dwa_evaluate on validated inputs."""
     gx, gy = float(goal_xy[0]), float(goal_xy[1])
     d_goal = math.sqrt((gx - state.x_m) ** 2 + (gy - state.y_m) ** 2)
     win = dynamic_window(state, d_goal, p)
@@ -419,42 +478,34 @@ def dwa_evaluate(state: DwaState, goal_xy: tuple[float, float], obstacles: np.nd
     v_grid = sample_grid(win.v_lo_m_s, win.v_hi_m_s, p.v_samples)
     w_grid = sample_grid(win.omega_lo_rad_s, win.omega_hi_rad_s, p.omega_samples)
     nv, nw = len(v_grid), len(w_grid)
-    x, y, yaw_end_w = _rollout(state, v_grid, w_grid, n, dt)       # (n, S) each
     s_count = nv * nw
     v = np.repeat(v_grid, nw)
     w = np.tile(w_grid, nv)
-
     near = _prune(state, obs, float(v_grid.max()), n * dt, body_radius_m, sat, p.moving_margin_s)
-    clearance = _clearance(x, y, near, body_radius_m, sat, dt, p.moving_margin_s)
+    # Only when some trajectory may come within the goal tolerance are all its steps needed.
+    may_arrive = d_goal - float(v_grid.max()) * n * dt <= p.goal_tolerance_m + _PRUNE_SLACK_M
+    traj = _trajectories(state, v_grid, w_grid, n, dt, (gx, gy), near, body_radius_m, sat,
+                         p.moving_margin_s, p.goal_tolerance_m if may_arrive else None)
+    clearance = traj.clearance_m
 
     rim_ok = v + np.abs(w) * rim_radius_m <= rim_speed_limit_m_s
     safe = (clearance >= 0.0) & (v <= np.sqrt(2.0 * np.maximum(clearance, 0.0) * p.decel_m_s2)) \
         & (np.abs(w) <= np.sqrt(2.0 * np.maximum(clearance, 0.0) * p.yaw_accel_rad_s2))
     admissible = rim_ok & safe
 
-    if d_goal - float(v_grid.max()) * n * dt > p.goal_tolerance_m + _PRUNE_SLACK_M:
-        # No trajectory can reach the goal tolerance: only the end points matter.
-        ex = x[-1] - gx
-        ey = y[-1] - gy
-        d_end = np.sqrt(ex * ex + ey * ey)
+    d_end = np.sqrt(traj.end_x_m * traj.end_x_m + traj.end_y_m * traj.end_y_m)
+    if traj.goal_min_m is None:
         d_min = d_end
         arrives = np.zeros(s_count, dtype=bool)
     else:
-        d2 = x - gx                                              # (n, S), in place
-        gdy = y - gy
-        np.multiply(d2, d2, out=d2)
-        np.multiply(gdy, gdy, out=gdy)
-        np.add(d2, gdy, out=d2)
-        d_min = np.sqrt(d2.min(axis=0))                          # sqrt is monotone
-        d_end = np.sqrt(d2[-1])
-        arrives = d_min <= p.goal_tolerance_m                    # (S,)
+        d_min = traj.goal_min_m
+        arrives = d_min <= p.goal_tolerance_m
     if p.evaluation == "improved":
         # A trajectory that arrives scores its closest approach, any other its end point.
         goal_term = -np.where(arrives, d_min, d_end)
     else:
-        yaw_end = np.tile(yaw_end_w, nv)
-        bearing = np.arctan2(gy - y[-1], gx - x[-1])
-        goal_term = np.where(arrives, math.pi, math.pi - np.abs(_wrap_pi(bearing - yaw_end)))
+        bearing = np.arctan2(-traj.end_y_m, -traj.end_x_m)
+        goal_term = np.where(arrives, math.pi, math.pi - np.abs(_wrap_pi(bearing - traj.yaw_end_rad)))
     excess = clearance - p.inflation_m
     clearance_term = np.where(excess < 0.0, p.margin_gain * excess, excess)
     velocity_term = v.copy()
@@ -471,8 +522,11 @@ def dwa_evaluate(state: DwaState, goal_xy: tuple[float, float], obstacles: np.nd
         score[admissible] = total[admissible]
         best = float(score[admissible].max())
         cand = np.flatnonzero(admissible & (score >= best - _TIE_EPS))
-        order = np.lexsort((cand, -v[cand], against[cand], np.abs(w[cand])))
-        index = int(cand[order[0]])
+        if len(cand) == 1:
+            index = int(cand[0])
+        else:
+            order = np.lexsort((cand, -v[cand], against[cand], np.abs(w[cand])))
+            index = int(cand[order[0]])
         status = "ok"
     else:
         # Safest stop: slowest speed (row 0), the turn of most clearance, rim respected if possible.
@@ -507,8 +561,8 @@ def dwa_plan(state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarra
         c_now = point_clearance(state.x_m, state.y_m, obs, body_radius_m, params.saturation_m(),
                                 params.moving_margin_s)
         return DwaResult(0.0, 0.0, 0, 0, c_now, 0.0, "at_goal")
-    ev = dwa_evaluate(state, goal_xy, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s,
-                      params, prefer_turn_sign)
+    ev = _evaluate(state, goal_xy, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s,
+                   params, prefer_turn_sign)
     i = ev.index
     if ev.status == "no_admissible":
         logger.debug("dwa: no admissible sample at (%.2f, %.2f): safest stop", state.x_m, state.y_m)

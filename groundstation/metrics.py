@@ -17,6 +17,10 @@ Definitions (SI; all distances hull centre to hull centre unless stated):
   minus the obstacle's radius (moving obstacles predicted at their velocity).
 - settle_times_s: per change, time from its end until every pair stays within
   the tolerance until the next change (null if never).
+- avoidance_formation_error_m {max, rms}: |pair distance - design| while any
+  hull is within 10 m of an obstacle's edge, from the first tick at which the
+  formation was within tolerance (the paper's Figure 22b); null without
+  obstacles.
 - reference_distance_error_m: largest | |hull - reference| - design | over the
   steady window (the paper's figures 13 and 16).
 """
@@ -32,6 +36,7 @@ from groundstation.reference import GoalPath, WaypointPath
 
 STEADY_EXCLUDE_S = 30.0
 SINGLE_FORM_TOL_M = 0.5
+AVOIDANCE_RANGE_M = 10.0
 
 
 def _design(rec: RunRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -105,13 +110,20 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
     ref_err = np.abs(ref_dist - d_ref)
 
     clearance = None
+    avoid: dict[str, float | None] | None = None
     obs = rec.scenario.obstacles
     if obs.shape[0]:
         cx = obs[None, :, 0] + obs[None, :, 3] * t[:, None]           # (T, K)
         cy = obs[None, :, 1] + obs[None, :, 4] * t[:, None]
         dx = rec.hull_xy[:, :, None, 0] - cx[:, None, :]               # (T, N, K)
         dy = rec.hull_xy[:, :, None, 1] - cy[:, None, :]
-        clearance = float(np.min(np.hypot(dx, dy) - obs[None, None, :, 2]))
+        edge = np.hypot(dx, dy) - obs[None, None, :, 2]
+        clearance = float(np.nanmin(edge))
+        first_ok = np.flatnonzero(ok_tick)
+        near = np.nanmin(edge, axis=(1, 2)) < AVOIDANCE_RANGE_M
+        if first_ok.size and len(ii):
+            near &= np.arange(len(t)) >= first_ok[0]
+            avoid = _stats(pair_err[near].ravel())
 
     has_goal = isinstance(rec.scenario.path, (GoalPath, WaypointPath))
     active = rec.active
@@ -136,6 +148,7 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
         "reference_path_length_m": rec.path_length_m,
         "commands_saturated_fraction": sat_frac,
         "settle_times_s": settle,
+        "avoidance_formation_error_m": avoid,
         "reference_distance_error_m": float(np.max(ref_err[steady])) if np.any(steady) else None,
         "final_distances_m": final,
         "status": rec.status,

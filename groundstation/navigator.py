@@ -1,0 +1,267 @@
+"""Goal seeking for the reference point: global route + DWA + oscillation guard + progress monitor.
+
+A pure state machine: ``nav_init`` plans a route around the static
+obstacles, ``nav_step`` (called at the planning rate with the simulated or
+monotonic time t_s) returns the next state and one command.
+
+- Route: a visibility graph around the static obstacles (speed below
+  static_speed_m_s) inflated by body radius + inflation + route margin
+  (groundstation/route.py).  Moving obstacles are left to the DWA.
+- Subgoal: the current waypoint; advance when within switch_radius_m of it
+  or when the next one is visible with the inflation margin.  Re-plan when the
+  straight line to the subgoal would hit a static obstacle (blocked).
+- Oscillation guard: after the turn side changes, the DWA prefers the new
+  side for turn_hold_s (prefer_turn_sign), so it cannot flip every tick.
+- Progress: the remaining route length (to the subgoal, then along the
+  route) must shrink by stuck_progress_m within stuck_window_s, else the
+  output is "stuck" for that tick and the route is re-planned from here;
+  after max_replans such re-plans without getting closer to the goal than
+  ever before (by stuck_progress_m), the goal is "unreachable".
+  A goal inside an obstacle or enclosed is "unreachable" at once.  So with
+  the defaults a goal is given up within 3 x 15 s = 45 s of no progress.
+
+Statuses: "moving", "reached" (zero command, sticky until the goal changes),
+"stuck" (one tick, re-planned), "unreachable" (zero command, sticky, with
+the reason).
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from groundstation.dwa import DwaParams, DwaResult, DwaState, check_inputs, dwa_plan, point_clearance
+from groundstation.route import Route, plan_route, segment_clear
+
+logger = logging.getLogger(__name__)
+
+_GOAL_CHANGE_M = 1e-6  # a goal moved by more than this is a new goal
+_CROSSING_COS = math.cos(math.radians(30.0))  # tracks within 30 deg of ours (or opposed) do not cross
+
+
+@dataclass(frozen=True)
+class NavState:
+    """Navigator memory between ticks (fleet frame, m; times in s of the injected clock)."""
+
+    goal_xy: tuple[float, float]
+    route: Route
+    wp_index: int
+    last_turn_sign: int
+    turn_changed_t_s: float
+    best_remaining_m: float
+    best_t_s: float          # nan until the first step
+    status: str
+    reason: str
+    replans: int             # every re-plan (blocked or stuck)
+    stuck_count: int         # stuck re-plans since the last record approach to the goal
+    record_goal_m: float     # closest straight-line distance to the goal so far
+    reversals: int           # changes of turn side (diagnostics)
+
+
+@dataclass(frozen=True)
+class NavOutput:
+    """One command for the reference point (m/s, rad/s clockwise) with the navigator's view."""
+
+    speed_m_s: float
+    yaw_rate_rad_s: float
+    status: str
+    reason: str
+    subgoal_xy: tuple[float, float]
+    dwa: DwaResult
+
+
+def _static(obstacles: np.ndarray, params: DwaParams) -> np.ndarray:
+    """Rows of obstacles (K, 5) slower than static_speed_m_s."""
+    if len(obstacles) == 0:
+        return obstacles
+    speed = np.hypot(obstacles[:, 3], obstacles[:, 4])
+    return obstacles[speed <= params.static_speed_m_s]
+
+
+def _route_clearance(body_radius_m: float, params: DwaParams) -> float:
+    return body_radius_m + params.inflation_m + params.route_margin_m
+
+
+def _plan(xy: tuple[float, float], goal_xy: tuple[float, float], static: np.ndarray,
+          body_radius_m: float, params: DwaParams) -> Route:
+    return plan_route(xy, goal_xy, static, _route_clearance(body_radius_m, params),
+                      hard_clearance_m=body_radius_m, polygon_sides=params.route_polygon_sides)
+
+
+def _astern_subgoal(xy: tuple[float, float], subgoal: tuple[float, float], obstacles: np.ndarray,
+                    body_radius_m: float, params: DwaParams) -> tuple[float, float] | None:
+    """A point astern of the most urgent crossing vessel, or None when none threatens.
+
+    Our run is taken straight to the subgoal at v_max; a moving obstacle
+    threatens when the closest point of approach (both at constant velocity)
+    comes within its radius + body + inflation + route margin before
+    encounter_lookahead_s.  Aiming astern of it is the give-way manoeuvre the
+    DWA cannot find alone: in its short horizon, turning ahead of a crossing
+    vessel looks safer than turning behind it.
+    """
+    p = params
+    if p.encounter_lookahead_s <= 0.0 or len(obstacles) == 0:
+        return None
+    speed = np.hypot(obstacles[:, 3], obstacles[:, 4])
+    moving = obstacles[speed > p.static_speed_m_s]
+    if len(moving) == 0:
+        return None
+    bx, by = subgoal[0] - xy[0], subgoal[1] - xy[1]
+    dist = math.hypot(bx, by)
+    if dist <= 0.0:
+        return None
+    ux, uy = p.v_max_m_s * bx / dist, p.v_max_m_s * by / dist
+    rx = moving[:, 0] - xy[0]
+    ry = moving[:, 1] - xy[1]
+    vx = moving[:, 3] - ux
+    vy = moving[:, 4] - uy
+    vv = np.maximum(vx * vx + vy * vy, 1e-12)
+    t_cpa = np.clip(-(rx * vx + ry * vy) / vv, 0.0, min(p.encounter_lookahead_s, dist / p.v_max_m_s))
+    d_cpa = np.hypot(rx + vx * t_cpa, ry + vy * t_cpa)
+    keep = moving[:, 2] + body_radius_m + p.inflation_m + p.route_margin_m
+    # Crossing only: overtaking and head-on encounters stay with the DWA.
+    cos_angle = (moving[:, 3] * ux + moving[:, 4] * uy) / (np.hypot(moving[:, 3], moving[:, 4]) * p.v_max_m_s)
+    threat = np.flatnonzero((d_cpa < keep) & (np.abs(cos_angle) < _CROSSING_COS))
+    if len(threat) == 0:
+        return None
+    k = int(threat[np.argmin(t_cpa[threat])])
+    o = moving[k]
+    sp = math.hypot(o[3], o[4])
+    return (float(o[0] - o[3] / sp * keep[k]), float(o[1] - o[4] / sp * keep[k]))
+
+
+def _remaining_m(xy: tuple[float, float], route: Route, index: int) -> float:
+    """Distance to waypoint index, then along the route to its end (m)."""
+    wps = route.waypoints
+    if not wps:
+        return math.inf
+    total = math.hypot(wps[index][0] - xy[0], wps[index][1] - xy[1])
+    for a, b in zip(wps[index:-1], wps[index + 1:]):
+        total += math.hypot(b[0] - a[0], b[1] - a[1])
+    return total
+
+
+def nav_init(start: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
+             body_radius_m: float, params: DwaParams) -> NavState:
+    """Plan the route for a new goal. obstacles (K, 5) as for dwa_plan."""
+    obs = check_inputs(start, goal_xy, obstacles, body_radius_m)
+    goal = (float(goal_xy[0]), float(goal_xy[1]))
+    route = _plan((start.x_m, start.y_m), goal, _static(obs, params), body_radius_m, params)
+    status = "moving" if route.reachable else "unreachable"
+    if not route.reachable:
+        logger.warning("navigator: goal %s unreachable: %s", goal, route.reason)
+    record = math.hypot(goal[0] - start.x_m, goal[1] - start.y_m)
+    return NavState(goal, route, 0, 0, -math.inf, math.inf, math.nan, status, route.reason, 0, 0, record, 0)
+
+
+def _stop(nav: NavState, state: DwaState, obs: np.ndarray, body_radius_m: float,
+          params: DwaParams) -> NavOutput:
+    """Zero command (the DWA's at-goal answer), for "reached" and "unreachable"."""
+    c_now = point_clearance(state.x_m, state.y_m, obs, body_radius_m, params.saturation_m())
+    res = DwaResult(0.0, 0.0, 0, 0, c_now, 0.0, "at_goal")
+    return NavOutput(0.0, 0.0, nav.status, nav.reason, nav.goal_xy, res)
+
+
+def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
+             body_radius_m: float, rim_radius_m: float, rim_speed_limit_m_s: float,
+             params: DwaParams, t_s: float) -> tuple[NavState, NavOutput]:
+    """One planning tick at time t_s (s). Returns the new state and the command."""
+    p = params
+    obs = check_inputs(state, goal_xy, obstacles, body_radius_m)
+    if not math.isfinite(t_s):
+        raise ValueError(f"navigator: non-finite time {t_s!r}")
+    goal = (float(goal_xy[0]), float(goal_xy[1]))
+    if math.hypot(goal[0] - nav.goal_xy[0], goal[1] - nav.goal_xy[1]) > _GOAL_CHANGE_M:
+        nav = nav_init(state, goal, obs, body_radius_m, p)
+    if nav.status in ("unreachable", "reached"):
+        return nav, _stop(nav, state, obs, body_radius_m, p)
+
+    xy = (state.x_m, state.y_m)
+    d_goal = math.hypot(goal[0] - xy[0], goal[1] - xy[1])
+    if d_goal <= p.goal_tolerance_m:
+        nav = dataclasses.replace(nav, status="reached", reason="")
+        return nav, _stop(nav, state, obs, body_radius_m, p)
+
+    static = _static(obs, p)
+    hard_r = static[:, 2] + body_radius_m
+    keep_r = static[:, 2] + body_radius_m + p.inflation_m
+    centres = static[:, :2]
+    route, idx = nav.route, nav.wp_index
+    replans, reason = nav.replans, ""
+
+    # Re-plan when the straight line to the subgoal would hit a static obstacle.
+    if not segment_clear(xy, route.waypoints[idx], centres, hard_r):
+        route, idx, replans = _plan(xy, goal, static, body_radius_m, p), 0, replans + 1
+        reason = "re-planned: the leg to the subgoal was blocked"
+        logger.info("navigator: %s at (%.1f, %.1f)", reason, xy[0], xy[1])
+        if not route.reachable:
+            nav = dataclasses.replace(nav, route=route, wp_index=0, status="unreachable",
+                                      reason=route.reason, replans=replans)
+            return nav, _stop(nav, state, obs, body_radius_m, p)
+        nav = dataclasses.replace(nav, best_remaining_m=math.inf, best_t_s=math.nan)
+
+    # Advance: close to the subgoal, or the next waypoint already in view with the margin.
+    wps = route.waypoints
+    while idx < len(wps) - 1:
+        near = math.hypot(wps[idx][0] - xy[0], wps[idx][1] - xy[1]) <= p.switch_radius_m
+        if near or segment_clear(xy, wps[idx + 1], centres, keep_r):
+            idx += 1
+        else:
+            break
+
+    # Progress monitor on the remaining route length.
+    remaining = _remaining_m(xy, route, idx)
+    best_m, best_t = nav.best_remaining_m, nav.best_t_s
+    if math.isnan(best_t) or remaining < best_m - p.stuck_progress_m:
+        best_m, best_t = remaining, t_s
+    status = "moving"
+    stuck_count, record = nav.stuck_count, nav.record_goal_m
+    if d_goal < record - p.stuck_progress_m:
+        # Closer than ever: earlier stuck episodes were transient. Bounded: at most d0 / stuck_progress_m times.
+        stuck_count, record = 0, d_goal
+    if t_s - best_t > p.stuck_window_s:
+        stuck_count += 1
+        if stuck_count > p.max_replans:
+            why = (f"no progress of {p.stuck_progress_m:.1f} m in {p.stuck_window_s:.0f} s "
+                   f"after {p.max_replans} re-plans; {remaining:.1f} m of route left")
+            logger.warning("navigator: goal %s unreachable: %s", goal, why)
+            nav = dataclasses.replace(nav, route=route, wp_index=idx, status="unreachable",
+                                      reason=why, replans=replans, stuck_count=stuck_count,
+                                      record_goal_m=record)
+            return nav, _stop(nav, state, obs, body_radius_m, p)
+        route, idx, replans = _plan(xy, goal, static, body_radius_m, p), 0, replans + 1
+        status = "stuck"
+        reason = f"stuck: no progress of {p.stuck_progress_m:.1f} m in {p.stuck_window_s:.0f} s; re-planned"
+        logger.info("navigator: %s (%d of %d)", reason, stuck_count, p.max_replans)
+        if not route.reachable:
+            nav = dataclasses.replace(nav, route=route, wp_index=0, status="unreachable",
+                                      reason=route.reason, replans=replans, stuck_count=stuck_count)
+            return nav, _stop(nav, state, obs, body_radius_m, p)
+        best_m, best_t = _remaining_m(xy, route, 0), t_s
+
+    # Oscillation guard: keep the side chosen last for turn_hold_s.
+    prefer = nav.last_turn_sign if t_s - nav.turn_changed_t_s < p.turn_hold_s else 0
+    subgoal = route.waypoints[idx]
+    astern = _astern_subgoal(xy, subgoal, obs, body_radius_m, p)
+    if astern is not None:
+        subgoal = astern
+        reason = reason or "giving way: passing astern of a crossing vessel"
+    res = dwa_plan(state, subgoal, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s, p, prefer)
+    sign = 0
+    if res.yaw_rate_rad_s > p.turn_deadband_rad_s:
+        sign = 1
+    elif res.yaw_rate_rad_s < -p.turn_deadband_rad_s:
+        sign = -1
+    last_sign, changed_t, reversals = nav.last_turn_sign, nav.turn_changed_t_s, nav.reversals
+    if sign != 0 and sign != last_sign:
+        reversals += 1 if last_sign != 0 else 0
+        last_sign, changed_t = sign, t_s
+    if res.status == "no_admissible" and not reason:
+        reason = "no admissible command: safest stop"
+
+    nav = NavState(goal, route, idx, last_sign, changed_t, best_m, best_t, "moving", "",
+                   replans, stuck_count, record, reversals)
+    return nav, NavOutput(res.speed_m_s, res.yaw_rate_rad_s, status, reason, subgoal, res)
