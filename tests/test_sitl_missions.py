@@ -60,3 +60,15 @@ def test_shape_change_over_mavlink(tmp_path):
     assert m["formation_error_m"]["max"] is not None and m["formation_error_m"]["max"] <= 0.2
     assert len(m["settle_times_s"]) == 2 and all(s is not None and s <= 60 for s in m["settle_times_s"])
     check_against_lockstep(path, m)
+
+
+def test_obstacle_avoidance_over_mavlink(tmp_path):
+    path = SC / "obstacle_avoidance.yaml"
+    code, m, pids = run_sitl(path, tmp_path / "run", speedup=5.0)
+    assert_no_orphans(pids)
+    assert code == 0 and m is not None
+    assert m["reached_goal"] and m["min_obstacle_clearance_m"] >= 1.0 and m["min_separation_m"] >= 2.5
+    assert m["formation_error_m"]["max"] is not None and m["formation_error_m"]["max"] <= 0.2
+    ls = compute_metrics(simulate(load_scenario(path)))
+    assert abs(m["time_to_goal_s"] - ls["time_to_goal_s"]) <= 5.0
+    assert abs(m["min_obstacle_clearance_m"] - ls["min_obstacle_clearance_m"]) <= 0.5
