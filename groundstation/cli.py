@@ -196,7 +196,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     status = (lambda line: print(line, flush=True)) if not args.quiet else None
-    gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status)
+    gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status,
+                       checkpoint=run_dir / "checkpoint.json", resume=args.resume)
     try:
         result = gs.run(lambda: stop["flag"])
     finally:
@@ -291,6 +292,8 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run-dir", default="runs/gs", help="folder for the log and the tlog")
     p.add_argument("--tlog", default=None, help="tlog path (default RUN_DIR/mission.tlog)")
     p.add_argument("--wait-timeout", type=float, default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
+    p.add_argument("--resume", action="store_true",
+                   help="resume the mission of RUN_DIR/checkpoint.json (after a ground-station restart)")
 
 
 Command = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]

@@ -12,27 +12,34 @@ positive clockwise.  Eq. (15) reads x += v dt cos(yaw), y += v dt sin(yaw),
 yaw += omega dt.
 
 Decisions the paper leaves open (the loop reference in
-``groundstation/dwa_reference.py`` implements exactly the same ones):
+``groundstation/dwa_reference.py`` implements exactly the same ones, one
+sample, step and obstacle at a time):
 
-- sigma is min-max normalisation of each term over the admissible window
-  (Fox, Burgard & Thrun 1997 normalise each term; dividing by the sum makes a
-  term's weight depend on its offset: a goal distance of 70 m that varies by
-  1 m over the window would weigh ~1/70 of a velocity term).  A term that is
-  flat over the window (all clearances saturated, one speed) contributes 0.
+- sigma: min-max normalisation of each term over the admissible samples,
+  its span floored at a physical scale (goal_span_floor_m,
+  heading_span_floor_rad, clearance_span_floor_m; the velocity term's floor
+  is the window's nominal speed width).  Not "each term divided by its
+  sum": that makes a term's weight depend on its offset (a goal distance of
+  70 m varying by 1 m would weigh ~1/70 of the velocity term).  The floor:
+  pure min-max blows a 5 mm clearance difference, when an obstacle just
+  enters range, up to full weight, and the reference stopped in open water.
+  A term flat over the window (all clearances saturated, one speed) adds 0.
 - clearance of a trajectory = min over steps 1..N and obstacles of
   (distance from the predicted reference to the predicted obstacle centre
-  - obstacle radius - body radius), saturated at clearance_cap_m + inflation_m
-  ("a constant when no obstacle is near", eq. 20 text).  Inadmissible when
-  < 0 or when eq. (18) fails: v > sqrt(2 c decel) or |omega| > sqrt(2 c yaw_accel).
-  The scored clearance term is c - inflation_m, so a grazing path scores worse
-  than one that keeps the margin.
-- goal distance (eq. 21) = the distance from the trajectory's end point to
-  the goal (the closest point along it would be flat once heading away, and
-  could not steer back), or its closest approach when that is within the
-  goal tolerance (it arrives; the end point would have it slow down early
-  to end on the goal); heading (eq. 20) = pi - |bearing to the goal from
-  the end point - end yaw|, or pi when the trajectory arrives (the bearing
-  from an end point past the goal points backwards).
+  - obstacle radius - body radius), saturated at clearance_cap_m +
+  inflation_m ("a constant when no obstacle is near", eq. 20 text).  A
+  moving obstacle (constant velocity) is the capsule its circle sweeps from
+  where it is at each step to moving_margin_s later: in front of a crossing
+  boat is not as safe as beside it.  Inadmissible when < 0 or when eq. (18)
+  fails: v > sqrt(2 c decel) or |omega| > sqrt(2 c yaw_accel).
+- the clearance term is c - inflation_m (times margin_gain below 0), so a
+  grazing path scores worse than one that keeps the margin.
+- goal distance (eq. 21) = distance from the trajectory's end point to the
+  goal (the closest point along it is flat once heading away and cannot
+  steer back), or its closest approach when that is within the goal
+  tolerance (it arrives; else the end point makes it slow down to end on
+  the goal).  Heading (eq. 20) = pi - |bearing to the goal from the end
+  point - end yaw|, or pi when the trajectory arrives.
 - the outermost slot: a sample is excluded when v + |omega| rim_radius_m >
   rim_speed_limit_m_s.
 - braking: the window's top speed is capped at sqrt(2 decel max(0, d - tol)).
@@ -40,6 +47,11 @@ Decisions the paper leaves open (the loop reference in
   the preferred turn side, then the higher speed, then the lowest index.
 - no admissible sample: the safest stop, i.e. the slowest speed of the window
   (maximum deceleration) with the turn rate of most clearance.
+
+Speed: obstacles that cannot come within the saturation are dropped (an
+exact bound); a fixed point's distance is found by an exact branch and
+bound over the steps (see _min_distance_to_point); moving obstacles are
+worked on in blocks that stay below the allocator's mmap threshold.
 """
 from __future__ import annotations
 
@@ -321,18 +333,16 @@ def _trajectories(state: DwaState, v: np.ndarray, w: np.ndarray, n: int, dt: flo
     """Roll out eq. (15) for every (v, w) pair and reduce each trajectory to what the scoring needs.
 
     Sample s = i * W + j pairs v[i] (V,) with w[j] (W,).  With v constant
-    along a trajectory, x_k - x_0 = (v dt) * sum_{j<k} cos(yaw_j): the sums of
-    cos and sin depend on w only, shape (n, W).  The loop reference computes
-    the same expressions in the same order, so both get the same numbers.
+    along a trajectory, step k sits at start + u_i (cx, cy)[k, j] with
+    u_i = v_i dt and (cx, cy) the running sums of (cos, sin) of the yaw:
+    shape (n, W), they depend on w only.  The loop reference computes the
+    same expressions in the same order, so both get the same numbers.
 
-    Clearance: obstacles (K, 5) move at constant velocity; a moving one is the
-    capsule swept by its circle from where it is at each step to
-    moving_margin_s later.  goal_min_m (the closest approach to the goal) is
-    computed only when goal_reach_m is given and some sample may come that
-    close (else None: no sample arrives).  Arrays of shape (n, block) are worked on in
-    place, in blocks of samples small enough (< 128 KiB) that the allocator
-    recycles them: fresh large temporaries cost page faults that dominate the
-    arithmetic.
+    Clearance: obstacles (K, 5) move at constant velocity; a moving one is
+    the capsule swept by its circle from where it is at each step to
+    moving_margin_s later.  goal_min_m (the closest approach to the goal,
+    exact where within goal_reach_m, else above it) only when goal_reach_m
+    is given.
     """
     nv, nw = len(v), len(w)
     s_count = nv * nw
@@ -340,81 +350,125 @@ def _trajectories(state: DwaState, v: np.ndarray, w: np.ndarray, n: int, dt: flo
     inc[0] = state.yaw_rad
     inc[1:] = w * dt
     yaw = np.cumsum(inc, axis=0)                               # (n, W): yaw before each step
-    sum_cos = np.cumsum(np.cos(yaw), axis=0)                   # (n, W)
-    sum_sin = np.cumsum(np.sin(yaw), axis=0)
-    vdt = np.repeat(v * dt, nw)                                # (S,)
-    t = (dt * np.arange(1, n + 1))[:, None]                    # (n, 1)
-    rows = obstacles.tolist()
-    rel = []                                                   # start relative to each obstacle, per step
-    for ox, oy, _, vx, vy in rows:
-        if vx != 0.0 or vy != 0.0:
-            rel.append((state.x_m - (ox + vx * t), state.y_m - (oy + vy * t), vx * moving_margin_s,
-                        vy * moving_margin_s))
-        else:
-            rel.append((state.x_m - ox, state.y_m - oy, 0.0, 0.0))
-    gx_rel = state.x_m - float(goal_xy[0])
+    cx = np.cumsum(np.cos(yaw), axis=0)                        # (n, W)
+    cy = np.cumsum(np.sin(yaw), axis=0)
+    u = v * dt                                                 # (V,)
+    arcs = _Arcs.of(cx, cy, u)
+    gx_rel = state.x_m - float(goal_xy[0])                     # start relative to the goal
     gy_rel = state.y_m - float(goal_xy[1])
+    end_x = (u[:, None] * cx[-1][None, :] + gx_rel).ravel()    # end points relative to the goal (S,)
+    end_y = (u[:, None] * cy[-1][None, :] + gy_rel).ravel()
 
     clearance = np.full(s_count, saturation_m)
-    end_x = np.empty(s_count)
-    end_y = np.empty(s_count)
+    moving = []
+    for ox, oy, r, vx, vy in obstacles.tolist():
+        if vx != 0.0 or vy != 0.0:
+            moving.append((ox, oy, r, vx, vy))
+        else:
+            d = _min_distance_to_point(arcs, state.x_m - ox, state.y_m - oy, saturation_m + r + body_radius_m)
+            np.minimum(clearance, (d - r) - body_radius_m, out=clearance)
+    if moving:
+        _moving_clearance(state, cx, cy, u, moving, body_radius_m, dt, moving_margin_s, clearance)
+
     goal_min = None
     if goal_reach_m is not None:
-        # Closest approach to the goal, only if some turn-rate column may come within reach of it.
-        bound = _column_lower_bound(sum_cos, sum_sin, gx_rel, gy_rel, float(vdt.min()), float(vdt.max()))
-        if float(bound.min()) <= goal_reach_m + _PRUNE_SLACK_M:
-            goal_min = np.empty(s_count)
-    rows_per_block = max(1, _BLOCK_ELEMENTS // (n * nw))      # whole speed rows of W samples
-    for i0 in range(0, nv, rows_per_block):
-        nrow = min(rows_per_block, nv - i0)
-        sl = slice(i0 * nw, (i0 + nrow) * nw)
-        dx = np.tile(sum_cos, (1, nrow))                       # (n, B) displacement from the start
-        dy = np.tile(sum_sin, (1, nrow))
-        np.multiply(dx, vdt[sl], out=dx)
-        np.multiply(dy, vdt[sl], out=dy)
-        end_x[sl] = dx[-1] + gx_rel
-        end_y[sl] = dy[-1] + gy_rel
-        ex = np.empty_like(dx)
-        ey = np.empty_like(dy)
-        out = clearance[sl]
-        for (_, _, r, _, _), (rx, ry, sx, sy) in zip(rows, rel):
-            np.add(dx, rx, out=ex)                             # position relative to the obstacle
-            np.add(dy, ry, out=ey)
-            if sx == 0.0 and sy == 0.0:
-                np.multiply(ex, ex, out=ex)
-                np.multiply(ey, ey, out=ey)
-                np.add(ex, ey, out=ex)
-                d_min = np.sqrt(ex.min(axis=0))                # sqrt is monotone
-            else:
-                d_min = _capsule_distance(ex, ey, sx, sy).min(axis=0)
-            c = (d_min - r) - body_radius_m
-            np.minimum(out, c, out=out)
-        if goal_min is not None:
-            np.add(dx, gx_rel, out=ex)                         # position relative to the goal
-            np.add(dy, gy_rel, out=ey)
-            np.multiply(ex, ex, out=ex)
-            np.multiply(ey, ey, out=ey)
-            np.add(ex, ey, out=ex)
-            goal_min[sl] = np.sqrt(ex.min(axis=0))
+        goal_min = _min_distance_to_point(arcs, gx_rel, gy_rel, goal_reach_m)
     yaw_end = np.tile(yaw[-1] + w * dt, nv)
     return _Trajectories(clearance, end_x, end_y, goal_min, yaw_end)
 
 
-def _column_lower_bound(cx: np.ndarray, cy: np.ndarray, rx: float, ry: float, u_lo: float, u_hi: float
-                        ) -> np.ndarray:
-    """Per turn-rate column, a lower bound (m) on the distance from any sample's steps to a point.
+@dataclass(frozen=True)
+class _Arcs:
+    """The rollouts' shared geometry: step k of sample (i, j) sits at start + u_i (cx, cy)[j, k].
 
-    Steps of sample (i, j) sit at start + u_i (cx, cy)[k, j] with u_i = v_i dt
-    in [u_lo, u_hi]; (rx, ry) is the start relative to the point.  Minimises
-    |(rx, ry) + u (cx, cy)| over u in the interval (exact), then over steps.
-    cx, cy (n, W) -> (W,).
+    Turn-rate major (W, n) arrays, so the per-point bounds below read contiguous rows.
     """
-    cc = cx * cx + cy * cy
-    u = -(rx * cx + ry * cy) / np.where(cc > 0.0, cc, 1.0)
-    np.clip(u, u_lo, u_hi, out=u)
-    ex = rx + u * cx
-    ey = ry + u * cy
-    return np.sqrt((ex * ex + ey * ey).min(axis=0))
+
+    cx: np.ndarray          # (W, n) running sums of cos(yaw)
+    cy: np.ndarray
+    cc: np.ndarray          # cx^2 + cy^2
+    neg_half_inv_cc: np.ndarray
+    u: np.ndarray           # (V,) v dt
+    u_lo: float
+    u_hi: float
+
+    @staticmethod
+    def of(cx: np.ndarray, cy: np.ndarray, u: np.ndarray) -> "_Arcs":
+        cxt = np.ascontiguousarray(cx.T)
+        cyt = np.ascontiguousarray(cy.T)
+        cc = cxt * cxt + cyt * cyt
+        return _Arcs(cxt, cyt, cc, -0.5 / np.where(cc > 0.0, cc, 1.0), u, float(u.min()), float(u.max()))
+
+
+def _min_distance_to_point(arcs: _Arcs, rx: float, ry: float, reach_m: float) -> np.ndarray:
+    """Closest distance (m) of each trajectory's steps to a fixed point, where it is within reach_m. -> (S,).
+
+    Sample s = i * W + j; (rx, ry) is the start relative to the point.
+    Exact where the distance is <= reach_m; elsewhere some value above
+    reach_m (inf).
+
+    Branch and bound over the steps: per turn rate and step the squared
+    distance, r^2 + u (2 r.c + u cc), is a parabola in u, so over
+    [u_lo, u_hi] it lies between its clipped vertex (lower) and the larger
+    end (upper).  A step whose lower bound exceeds the smallest upper bound
+    of its turn rate, or reach_m, cannot matter: only the few candidate
+    steps are evaluated, with the loop's own formula (u * c + r), so both
+    agree exactly.
+    """
+    a = arcs
+    nw = a.cx.shape[0]
+    nv = len(a.u)
+    r2 = rx * rx + ry * ry
+    rc2 = (2.0 * rx) * a.cx + (2.0 * ry) * a.cy                 # (W, n)
+    u_star = np.clip(rc2 * a.neg_half_inv_cc, a.u_lo, a.u_hi)
+    lower = (u_star * a.cc + rc2) * u_star
+    upper = np.maximum((a.u_lo * a.cc + rc2) * a.u_lo, (a.u_hi * a.cc + rc2) * a.u_hi).min(axis=1)   # (W,)
+    # Slack covers rounding of the bounds (squared metres at up to ~1e4 m^2).
+    limit = np.minimum(upper, reach_m * reach_m - r2) + 1e-9 * (r2 + reach_m * reach_m + 1.0)
+    cols, steps = np.nonzero(lower <= limit[:, None])         # grouped by column
+    d2 = np.full((nw, nv), math.inf)
+    if len(cols):
+        starts = np.flatnonzero(np.concatenate(([True], cols[1:] != cols[:-1])))
+        ex = a.cx[cols, steps][:, None] * a.u[None, :] + rx  # (P, V): as the loop, u * c + r
+        ey = a.cy[cols, steps][:, None] * a.u[None, :] + ry
+        np.multiply(ex, ex, out=ex)
+        np.multiply(ey, ey, out=ey)
+        np.add(ex, ey, out=ex)
+        d2[cols[starts]] = np.minimum.reduceat(ex, starts, axis=0)   # (W', V)
+    return np.sqrt(d2.T).ravel()
+
+
+def _moving_clearance(state: DwaState, cx: np.ndarray, cy: np.ndarray, u: np.ndarray,
+                      moving: list[tuple[float, float, float, float, float]], body_radius_m: float, dt: float,
+                      moving_margin_s: float, clearance: np.ndarray) -> None:
+    """Lower clearance (S,) in place for moving obstacles (rows north, east, radius, v_north, v_east).
+
+    Positions are formed explicitly, in blocks of speed rows small enough
+    (< 128 KiB) that the allocator recycles them (fresh large temporaries
+    cost page faults that dominate the arithmetic).
+    """
+    n, nw = cx.shape
+    nv = len(u)
+    vdt = np.repeat(u, nw)                                     # (S,)
+    t = (dt * np.arange(1, n + 1))[:, None]                    # (n, 1)
+    rel = [(state.x_m - (ox + vx * t), state.y_m - (oy + vy * t), r, vx * moving_margin_s, vy * moving_margin_s)
+           for ox, oy, r, vx, vy in moving]
+    rows_per_block = max(1, _BLOCK_ELEMENTS // (n * nw))
+    for i0 in range(0, nv, rows_per_block):
+        nrow = min(rows_per_block, nv - i0)
+        sl = slice(i0 * nw, (i0 + nrow) * nw)
+        dx = np.tile(cx, (1, nrow))                            # (n, B) displacement from the start
+        dy = np.tile(cy, (1, nrow))
+        np.multiply(dx, vdt[sl], out=dx)
+        np.multiply(dy, vdt[sl], out=dy)
+        ex = np.empty_like(dx)
+        ey = np.empty_like(dy)
+        out = clearance[sl]
+        for rx_k, ry_k, r, sx, sy in rel:
+            np.add(dx, rx_k, out=ex)                           # relative to the obstacle at each step
+            np.add(dy, ry_k, out=ey)
+            d_min = _capsule_distance(ex, ey, sx, sy).min(axis=0)
+            np.minimum(out, (d_min - r) - body_radius_m, out=out)
 
 
 def _prune(state: DwaState, obstacles: np.ndarray, reach_m_s: float, horizon_s: float,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -51,7 +51,10 @@ class FieldSpec:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """One rollout. time_to_goal_s is nan when not reached; failure is '' on success."""
+    """One rollout. time_to_goal_s is nan when not reached; failure is '' on success.
+
+    path_xy: (M, 2) positions (x north, y east, m) from the start, one per planning period.
+    """
 
     reached: bool
     time_to_goal_s: float
@@ -59,6 +62,7 @@ class RunMetrics:
     min_clearance_m: float
     reversals: int
     failure: str
+    path_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -129,15 +133,20 @@ def simulate(scenario: CompareScenario, params: DwaParams, use_route: bool = Fal
     min_c = math.inf
     last_sign = 0
     reversals = 0
+    path = [(st.x_m, st.y_m)]
+
+    def done(reached: bool, t_s: float, failure: str) -> RunMetrics:
+        return RunMetrics(reached, t_s, length, min_c, reversals, failure, np.array(path))
+
     for k in range(steps):
         t = k * dt
         if math.hypot(sc.goal_xy[0] - st.x_m, sc.goal_xy[1] - st.y_m) <= p.goal_tolerance_m:
-            return RunMetrics(True, t, length, min_c, reversals, "")
+            return done(True, t, "")
         if nav is not None:
             nav, out = nav_step(nav, st, sc.goal_xy, obs, sc.body_radius_m, sc.rim_radius_m,
                                 sc.rim_speed_limit_m_s, p, t)
             if out.status == "unreachable":
-                return RunMetrics(False, math.nan, length, min_c, reversals, "unreachable: " + out.reason)
+                return done(False, math.nan, "unreachable: " + out.reason)
             v, w = out.speed_m_s, out.yaw_rate_rad_s
         else:
             res = dwa_plan(st, sc.goal_xy, obs, sc.body_radius_m, sc.rim_radius_m, sc.rim_speed_limit_m_s, p)
@@ -150,14 +159,15 @@ def simulate(scenario: CompareScenario, params: DwaParams, use_route: bool = Fal
         y = st.y_m + v * dt * math.sin(st.yaw_rad)
         length += v * dt
         st = DwaState(x, y, st.yaw_rad + w * dt, v, w)
+        path.append((x, y))
         if len(obs):
             ox = obs[:, 0] + obs[:, 3] * (t + dt)
             oy = obs[:, 1] + obs[:, 4] * (t + dt)
             c = float((np.hypot(ox - x, oy - y) - obs[:, 2] - sc.body_radius_m).min())
             min_c = min(min_c, c)
             if c < 0.0:
-                return RunMetrics(False, math.nan, length, min_c, reversals, f"collision at t={t + dt:.1f} s")
-    return RunMetrics(False, math.nan, length, min_c, reversals, f"not at the goal after {sc.time_limit_s:.0f} s")
+                return done(False, math.nan, f"collision at t={t + dt:.1f} s")
+    return done(False, math.nan, f"not at the goal after {sc.time_limit_s:.0f} s")
 
 
 def compare_evaluations(scenario: CompareScenario, params: DwaParams, seeds: int = 20,

@@ -1,10 +1,13 @@
 """The DWA of groundstation/dwa.py written as plain per-sample Python loops: the reference.
 
-Same window, same sample grid, same rollout (eq. 15), same clearance, same
-admissibility (eqs. 18-19 and the rim rule), same min-max normalisation and
-the same tie-break, one sample, one step and one obstacle at a time with the
-math module.  It exists to check the vectorised planner (tests) and to
-measure its speed-up (benchmarks/bench_dwa.py); do not use it to steer.
+Same window, same sample grid, same rollout (eq. 15, with v constant:
+x_k - x_0 = v dt sum_{j<k} cos(yaw_j)), same clearance (every step against
+every obstacle, no pruning, no branch and bound), same admissibility (eqs.
+18-19 and the rim rule), same floored min-max normalisation and the same
+tie-break, one sample, one step and one obstacle at a time with the math
+module.  It exists to check the vectorised planner (tests: the same command
+on random states) and to measure its speed-up (benchmarks/bench_dwa.py);
+do not use it to steer.
 """
 from __future__ import annotations
 

@@ -50,8 +50,11 @@ def rim(cfg: "GsConfig", shape: Shape, scale: float) -> tuple[float, float]:
     return shape.max_radius_m() * scale, cfg.formation.rim_speed_fraction * cfg.limits.max_speed_m_s
 
 
-def goal_init(cfg: "GsConfig", path: GoalPath, shape: Shape, scale: float) -> GoalState:
-    start = DwaState(path.start_xy[0], path.start_xy[1], path.heading_rad, 0.0, 0.0)
+def goal_init(cfg: "GsConfig", path: GoalPath, shape: Shape, scale: float,
+              start_xy: tuple[float, float] | None = None, heading_rad: float | None = None) -> GoalState:
+    """Plan from the path's start (or from start_xy/heading_rad when a mission resumes)."""
+    xy = path.start_xy if start_xy is None else start_xy
+    start = DwaState(xy[0], xy[1], path.heading_rad if heading_rad is None else heading_rad, 0.0, 0.0)
     nav = nav_init(start, path.goal_xy, cfg.obstacles, body_radius_m(cfg, shape, scale), cfg.dwa)
     return GoalState(nav, status=nav.status, reason=nav.reason)
 

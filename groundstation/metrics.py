@@ -141,7 +141,7 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
         "time_to_form_s": time_to_form,
         "formation_error_m": _stats(pair_err[steady].ravel()),
         "tracking_error_m": _stats(track[steady].ravel()),
-        "min_separation_m": float(np.min(dist)) if dist.size else None,
+        "min_separation_m": float(np.nanmin(dist)) if dist.size and np.isfinite(dist).any() else None,
         "min_obstacle_clearance_m": clearance,
         "reached_goal": (rec.reached_time_s is not None) if has_goal else None,
         "time_to_goal_s": rec.reached_time_s,

@@ -10,6 +10,11 @@ monotonic time t_s) returns the next state and one command.
 - Subgoal: the current waypoint; advance when within switch_radius_m of it
   or when the next one is visible with the inflation margin.  Re-plan when the
   straight line to the subgoal would hit a static obstacle (blocked).
+- Give way: a moving obstacle crossing (not overtaking, not head-on) whose
+  closest approach to our straight run to the subgoal is too close within
+  encounter_lookahead_s makes the subgoal a point astern of it; in its
+  short horizon the DWA alone turns ahead of a crossing boat and ends up
+  escorting it.
 - Oscillation guard: after the turn side changes, the DWA prefers the new
   side for turn_hold_s (prefer_turn_sign), so it cannot flip every tick.
 - Progress: the remaining route length (to the subgoal, then along the

@@ -11,14 +11,18 @@ in on).  Every message sent and received is recorded to a .tlog.
 """
 from __future__ import annotations
 
+import json
 import logging
 import math
+import os
+import secrets
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 from groundstation.scenario import Scenario
-from groundstation.station import (GsState, current, frame_of, gs_init, gs_step, request_scale, request_shape,
-                                   set_mission, start_mission)
+from groundstation.station import (GsState, current, frame_of, gs_init, gs_resume, gs_step, request_scale,
+                                   request_shape, set_mission, start_mission)
 from onboard.inbox import GS_SYSID
 from usv_common.clock import Clock
 from usv_common.errors import UsvError
@@ -26,7 +30,7 @@ from usv_common.geo import Origin
 from usv_common.mavlink.codec import FleetCodec, decode_state
 from usv_common.mavlink.fleet_link import Addr, FleetSocket
 from usv_common.mavlink.tlog import TlogWriter
-from usv_common.messages import MissionState, StructureBroadcast, VesselState
+from usv_common.messages import Health, MissionState, StructureBroadcast, VesselState
 from usv_common.ratelimit import RateLimitedLog
 from usv_common.scheduler import RateLoop
 
@@ -36,6 +40,7 @@ GS_COMPONENT = 190
 ANNOUNCE_PERIOD_S = 0.5
 LINK_LOST_S = 3.0
 STATUS_PERIOD_S = 1.0
+CHECKPOINT_PERIOD_S = 1.0
 
 
 @dataclass
@@ -65,7 +70,8 @@ class GroundStation:
 
     def __init__(self, sc: Scenario, fleet: FleetSocket, clock: Clock, origin: Origin,
                  tlog: TlogWriter | None = None, wait_timeout_s: float = 60.0,
-                 status: Callable[[str], None] | None = None) -> None:
+                 status: Callable[[str], None] | None = None, checkpoint: Path | None = None,
+                 resume: bool = False) -> None:
         self.sc = sc
         self.cfg = sc.gs_config()
         self.fleet = fleet
@@ -75,7 +81,8 @@ class GroundStation:
         self.wait_timeout_s = wait_timeout_s
         self.status = status
         self.codec = FleetCodec(GS_SYSID, GS_COMPONENT)
-        self.gs: GsState = gs_init(self.cfg, sc.shape, sc.scale)
+        # versions start at a random point: a restarted ground station's cannot be taken for the old one's
+        self.gs: GsState = gs_init(self.cfg, sc.shape, sc.scale, first_version=secrets.randbelow(60000))
         self.vessels = {v: VesselLink(v) for v in range(sc.vessels)}
         self.loop = RateLoop(sc.params.formation.rate_hz, clock)
         self.counters = GsCounters()
@@ -88,6 +95,11 @@ class GroundStation:
         self._next_status = -math.inf
         self._done_at: float | None = None
         self._t_start: float | None = None
+        self.checkpoint = checkpoint
+        self._next_checkpoint = -math.inf
+        self._resume_mt = 0.0
+        if resume:
+            self._load_checkpoint()
 
     # ------------------------------------------------------------ io
     def _record(self, packet: bytes) -> None:
@@ -124,6 +136,13 @@ class GroundStation:
                     self._reject(now, "USV_STATE: out of range or wrong vessel")
                     continue
                 vl.state = vs
+                if vs.shape_version != self.gs.shape_version or vs.health & Health.NO_SHAPE:
+                    # e.g. a restarted onboard process: announce again until it acknowledges
+                    if vl.acked_version >= self.gs.shape_version:
+                        log.info("vessel %d follows version %d, not %d: announcing again", src,
+                                 vs.shape_version, self.gs.shape_version)
+                        self._next_announce = -math.inf
+                    vl.acked_version = -1
                 self._send_all_forward(raw, src)
             elif kind == "USV_SHAPE_ACK":
                 if msg.vessel == src:
@@ -203,7 +222,7 @@ class GroundStation:
         elif self.phase == "assigning":
             if self.all_acked():
                 self.gs = set_mission(self.gs, MissionState.RUNNING)
-                self.mission_t0 = now
+                self.mission_t0 = now - self._resume_mt
                 self.phase = "running"
                 log.info("mission started")
             self._broadcast(now, MissionState.IDLE if self.phase != "running" else None)
@@ -213,6 +232,9 @@ class GroundStation:
             self._apply_schedule(mt)
             self.gs, _bc, _ann = gs_step(self.gs, self.cfg, dt)
             self._broadcast(now)
+            if now >= self._next_checkpoint:
+                self._next_checkpoint = now + CHECKPOINT_PERIOD_S
+                self._save_checkpoint(mt)
             if mt >= self.sc.duration_s:
                 self.gs = set_mission(self.gs, MissionState.DONE)
                 self.phase = "ending"
@@ -240,6 +262,31 @@ class GroundStation:
                 log.info("schedule at %.1f s: %s", mt, item)
             except UsvError as exc:
                 log.error("schedule at %.1f s refused: %s", mt, exc)
+
+    def _save_checkpoint(self, mt: float) -> None:
+        """What a restarted ground station needs to resume (written atomically)."""
+        if self.checkpoint is None:
+            return
+        r = self.gs.ref
+        doc = {"mission_time_s": mt, "x_m": r.x_m, "y_m": r.y_m, "heading_rad": r.heading_rad,
+               "waypoint": r.waypoint, "path_length_m": r.path_length_m, "shape": self.gs.shape_name,
+               "scale": self.gs.scale_target, "schedule_left": len(self.pending)}
+        tmp = self.checkpoint.with_suffix(".tmp")
+        tmp.write_text(json.dumps(doc))
+        os.replace(tmp, self.checkpoint)
+
+    def _load_checkpoint(self) -> None:
+        if self.checkpoint is None or not self.checkpoint.exists():
+            log.info("no checkpoint to resume from: starting the mission afresh")
+            return
+        doc = json.loads(self.checkpoint.read_text())
+        self.gs = gs_resume(self.cfg, doc["shape"], float(doc["scale"]), float(doc["x_m"]), float(doc["y_m"]),
+                            float(doc["heading_rad"]), int(doc["waypoint"]), float(doc["path_length_m"]),
+                            self.gs.shape_version)
+        self._resume_mt = float(doc["mission_time_s"])
+        left = int(doc["schedule_left"])
+        self.pending = self.pending[len(self.pending) - left:] if left else []
+        log.warning("resuming the mission at t = %.1f s from (%.1f, %.1f)", self._resume_mt, doc["x_m"], doc["y_m"])
 
     def status_line(self, now: float) -> str:
         mt = now - self.mission_t0 if self.mission_t0 is not None else 0.0

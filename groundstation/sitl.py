@@ -129,18 +129,90 @@ class Fleet:
         return [c.proc.pid for c in self.children]
 
 
+class SitlRun:
+    """The processes of one SITL mission, started step by step (tests use the steps directly)."""
+
+    def __init__(self, scenario_path: str, speedup: float, seed: int | None, setting: str | None,
+                 run_dir: Path, extra_gs: Sequence[str] = ()) -> None:
+        from groundstation.scenario import load_scenario
+
+        self.scenario_path = scenario_path
+        self.sc = load_scenario(scenario_path, setting)
+        self.speedup = speedup
+        self.seed = self.sc.seed if seed is None else seed
+        self.setting = setting
+        self.run_dir = run_dir
+        self.extra_gs = list(extra_gs)
+        self.poses = self.sc.start_poses(self.seed)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        self.fleet = Fleet(run_dir)
+        self.gs: Child | None = None
+        self.gs_port: int | None = None
+        self.sim_ports: dict[int, int] = {}
+        self.hull_cfg = run_dir / "hull.yaml"
+        self.hull_cfg.write_text(yaml.safe_dump(dict(self.sc.raw_params.get("hull") or {})))
+
+    def start_gs(self, name: str = "groundstation", resume: bool = False) -> Child:
+        """The ground station (again on the same port, and resuming, after a restart)."""
+        argv = [sys.executable, "-m", "groundstation.cli", "run", self.scenario_path, "--fleet",
+                "udpin:127.0.0.1:0" if self.gs_port is None else f"udpin:127.0.0.1:{self.gs_port}",
+                "--speedup", str(self.speedup), "--run-dir", str(self.run_dir)] + self.extra_gs
+        if self.setting:
+            argv += ["--setting", self.setting]
+        if resume:
+            argv.append("--resume")
+        if self.gs is not None and name == "groundstation":
+            name = f"groundstation-{len(self.fleet.children)}"
+        self.gs = self.fleet.start(name, argv)
+        self.gs_port = int(self.gs.wait_line(_GS_PORT, 30.0).group(1))
+        return self.gs
+
+    def start_sim(self, i: int) -> int:
+        x, y, yaw = self.poses[i]
+        lat, lon = self.sc.origin.to_global(x, y)
+        home = f"{lat:.9f},{lon:.9f},{self.sc.origin.alt_m:.2f},{math.degrees(yaw) % 360.0:.3f}"
+        sim = self.fleet.start(f"sim-{i}", [sys.executable, "-m", "sim_vehicle.cli", "--instance", str(i),
+                                            f"--home={home}", "--link", "udpin:127.0.0.1:0", "--speedup",
+                                            str(self.speedup), "--seed", str(self.seed * 1000 + i), "--config",
+                                            str(self.hull_cfg), "-q"])
+        self.sim_ports[i] = int(sim.wait_line(_SIM_PORT, 30.0).group(3))
+        return self.sim_ports[i]
+
+    def start_onboard(self, i: int, vehicle_port: int | None = None, fleet_port: int | None = None,
+                      name: str | None = None) -> Child:
+        """The onboard process of vessel i (to its sim, or to vehicle_port / fleet_port, e.g. a relay)."""
+        assert self.gs_port is not None
+        vport = vehicle_port if vehicle_port is not None else self.sim_ports[i]
+        fport = fleet_port if fleet_port is not None else self.gs_port
+        doc = self.sc.onboard_document(i, f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{fport}")
+        cfg_path = self.run_dir / f"onboard-{i}.yaml"
+        cfg_path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        return self.fleet.start(name or f"onboard-{i}", [sys.executable, "-m", "onboard.cli", str(cfg_path),
+                                                         "--speedup", str(self.speedup), "--log-dir",
+                                                         str(self.run_dir), "-q"])
+
+    def start_all(self) -> None:
+        self.start_gs()
+        for i in range(self.sc.vessels):
+            self.start_sim(i)
+            self.start_onboard(i)
+
+    def metrics(self) -> dict[str, Any] | None:
+        from groundstation.tlog_metrics import metrics_from_tlog
+
+        tlog = self.run_dir / "mission.tlog"
+        if not tlog.exists():
+            return None
+        m = metrics_from_tlog(tlog, self.sc)
+        (self.run_dir / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        return m
+
+
 def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | None, run_dir: Path,
            timeout_s: float, live: bool, extra_gs: Sequence[str] = ()) -> tuple[int, dict[str, Any] | None, Fleet]:
     """Run one SITL mission; returns (exit code, metrics, the fleet of stopped processes)."""
-    from groundstation.scenario import load_scenario
-    from groundstation.tlog_metrics import metrics_from_tlog
-
-    sc = load_scenario(scenario_path, setting)
-    seed = sc.seed if seed is None else seed
-    poses = sc.start_poses(seed)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    py = sys.executable
-    fleet = Fleet(run_dir)
+    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs)
+    fleet = run.fleet
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: object) -> None:
@@ -150,27 +222,9 @@ def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | 
     code = EXIT_FAIL
     metrics = None
     try:
-        # the hull's physics for every simulated vessel
-        hull_cfg = run_dir / "hull.yaml"
-        hull_cfg.write_text(yaml.safe_dump(dict(sc.raw_params.get("hull") or {})))
-        gs_argv = [py, "-m", "groundstation.cli", "run", scenario_path, "--fleet", "udpin:127.0.0.1:0",
-                   "--speedup", str(speedup), "--run-dir", str(run_dir)] + list(extra_gs)
-        if setting:
-            gs_argv += ["--setting", setting]
-        gs = fleet.start("groundstation", gs_argv)
-        gs_port = int(gs.wait_line(_GS_PORT, 30.0).group(1))
-        for i, (x, y, yaw) in enumerate(poses):
-            lat, lon = sc.origin.to_global(x, y)
-            home = f"{lat:.9f},{lon:.9f},{sc.origin.alt_m:.2f},{math.degrees(yaw) % 360.0:.3f}"
-            sim = fleet.start(f"sim-{i}", [py, "-m", "sim_vehicle.cli", "--instance", str(i), f"--home={home}",
-                                           "--link", "udpin:127.0.0.1:0", "--speedup", str(speedup),
-                                           "--seed", str(seed * 1000 + i), "--config", str(hull_cfg), "-q"])
-            sim_port = int(sim.wait_line(_SIM_PORT, 30.0).group(3))
-            doc = sc.onboard_document(i, f"udpout:127.0.0.1:{sim_port}", f"udpout:127.0.0.1:{gs_port}")
-            cfg_path = run_dir / f"onboard-{i}.yaml"
-            cfg_path.write_text(yaml.safe_dump(doc, sort_keys=False))
-            fleet.start(f"onboard-{i}", [py, "-m", "onboard.cli", str(cfg_path), "--speedup", str(speedup),
-                                          "--log-dir", str(run_dir), "-q"])
+        run.start_all()
+        gs = run.gs
+        assert gs is not None
         t0 = time.monotonic()
         while not stop["flag"]:
             try:
@@ -194,10 +248,7 @@ def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | 
             line = gs.lines.get()
             if live or line.startswith("usv-gs result"):
                 print(line, flush=True)
-        tlog = run_dir / "mission.tlog"
-        if tlog.exists():
-            metrics = metrics_from_tlog(tlog, sc)
-            (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        metrics = run.metrics()
         ok = gs_code == 0 and metrics is not None and metrics.get("reached_goal") is not False
         code = EXIT_OK if ok else EXIT_FAIL
     finally:

@@ -75,8 +75,12 @@ class GsState:
     reason: str = ""
 
 
-def gs_init(cfg: GsConfig, shape_name: str, scale: float) -> GsState:
-    """Initial state, with the shape and scale checked against eq. (11)."""
+def gs_init(cfg: GsConfig, shape_name: str, scale: float, first_version: int = 0) -> GsState:
+    """Initial state, with the shape and scale checked against eq. (11).
+
+    first_version: the formation version to start counting from (a restarted ground
+    station starts elsewhere, so vessels cannot mistake its versions for the old ones).
+    """
     shape = cfg.shapes[shape_name]
     check_shape(shape, cfg.leader.r0_m)
     _check_scale(cfg, scale)
@@ -85,8 +89,21 @@ def gs_init(cfg: GsConfig, shape_name: str, scale: float) -> GsState:
         from groundstation.goal_guidance import goal_init
         goal = goal_init(cfg, cfg.path, shape, scale)
     identity = tuple(range(len(shape.slots)))
-    return GsState(0.0, MissionState.IDLE, path_start(cfg.path), shape_name, 0,
-                   {0: ShapeAnnouncement(0, shape, identity)}, scale, scale, goal=goal)
+    v = first_version
+    return GsState(0.0, MissionState.IDLE, path_start(cfg.path), shape_name, v,
+                   {v: ShapeAnnouncement(v, shape, identity)}, scale, scale, goal=goal)
+
+
+def gs_resume(cfg: GsConfig, shape_name: str, scale: float, x_m: float, y_m: float, heading_rad: float,
+              waypoint: int, path_length_m: float, first_version: int = 0) -> GsState:
+    """A restarted ground station's state: the reference at rest where the mission left it."""
+    st = gs_init(cfg, shape_name, scale, first_version)
+    ref = ReferenceState(x_m, y_m, heading_rad=heading_rad, waypoint=waypoint, path_length_m=path_length_m)
+    goal = st.goal
+    if isinstance(cfg.path, GoalPath):
+        from groundstation.goal_guidance import goal_init
+        goal = goal_init(cfg, cfg.path, cfg.shapes[shape_name], scale, (x_m, y_m), heading_rad)
+    return replace(st, ref=ref, goal=goal)
 
 
 def current(state: GsState) -> ShapeAnnouncement:

@@ -4,9 +4,9 @@ are judged by one yardstick.
 From the ground station's tlog: USV_STRUCTURE (what it broadcast: reference,
 scale, formation version, mission state), USV_SHAPE (the formations) and
 every vessel's USV_STATE (hull, leader, structure point, command, health).
-Times are the ground station's simulated clock (time_usec of its broadcasts);
-the tlog's wall timestamps of vessel states are mapped onto it by a linear
-fit.  Samples are on a grid at the vessel state rate, each vessel's latest
+Times are simulated seconds: the tlog's wall timestamps scaled by the run's
+speed-up, which is fitted against the ground station's own clock (time_usec of
+its broadcasts) per ground-station session, so a record spans restarts.  Samples are on a grid at the vessel state rate, each vessel's latest
 state held; t = 0 is the mission start (first RUNNING broadcast).
 """
 from __future__ import annotations
@@ -51,10 +51,19 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
     running = np.flatnonzero(S[:, 2] == int(MissionState.RUNNING))
     if running.size == 0:
         raise ValueError(f"{path}: the mission never started")
-    wall_s, sim_s = S[:, 0], S[:, 1]
-    slope, icpt = np.polyfit(wall_s - wall_s[0], sim_s, 1) if len(S) > 1 else (1.0, sim_s[0])
+    # simulated time from the wall timestamps: the slope is the speed-up, fitted per ground-station
+    # session (a restarted ground station's clock starts again), so the record spans restarts
+    wall_s = S[:, 0]
+    breaks = np.flatnonzero(np.diff(S[:, 1]) < 0.0) + 1
+    slopes = []
+    for seg in np.split(np.arange(len(S)), breaks):
+        if len(seg) > 10:
+            slopes.append(np.polyfit(wall_s[seg] - wall_s[seg[0]], S[seg, 1], 1)[0])
+    slope = float(np.median(slopes)) if slopes else 1.0
+
     def to_sim(w: float) -> float:
-        return float(slope * (w - wall_s[0]) + icpt)
+        return float(slope * (w - wall_s[0]))
+    sim_s = slope * (wall_s - wall_s[0])
     t0 = sim_s[running[0]]
     t_end = sim_s[running[-1]]
     rate = sc.params.link.state_rate_hz

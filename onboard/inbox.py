@@ -82,9 +82,13 @@ class FleetInbox:
             self.rejected["USV_STRUCTURE: field non-finite or out of range"] += 1
             return
         last = self.broadcast
-        if last is not None and bc.time_s <= last.time_s and last.time_s - bc.time_s < RESTART_GAP_S:
-            self.rejected["USV_STRUCTURE: stale or repeated timestamp"] += 1
-            return
+        if last is not None and bc.time_s <= last.time_s:
+            if last.time_s - bc.time_s < RESTART_GAP_S:
+                self.rejected["USV_STRUCTURE: stale or repeated timestamp"] += 1
+                return
+            # the ground station restarted: its formation versions are new
+            log.warning("ground station restarted (its clock went back %.1f s)", last.time_s - bc.time_s)
+            self.assembler.done.clear()
         self.broadcast = bc
         self.broadcast_rx_s = now_s
 

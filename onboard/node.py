@@ -27,6 +27,9 @@ from usv_common.vessel import VesselLimits
 from usv_common.virtual_structure import StructureFrame, slot_target
 
 
+_MIN_SOURCE_DISTANCE_M = 0.01
+
+
 @dataclass(frozen=True)
 class NodeParams:
     """Timeouts of the onboard loop."""
@@ -34,7 +37,9 @@ class NodeParams:
     rate_hz: float = param(20.0, "Hz", 1.0, 200.0, "control loop rate")
     broadcast_timeout_s: float = param(1.0, "s", 0.05, 30.0, "hold when the structure broadcast is older than this")
     fix_timeout_s: float = param(1.0, "s", 0.05, 30.0, "stop commanding when the own position fix is older than this")
-    neighbour_timeout_s: float = param(5.0, "s", 0.1, 120.0, "ignore a neighbour's state older than this")
+    neighbour_stale_s: float = param(1.0, "s", 0.1, 60.0, "a neighbour's state older than this is stale: kept clear of as a growing obstacle")
+    neighbour_growth_m_s: float = param(0.5, "m/s", 0.0, 10.0, "how fast a stale neighbour's keep-clear circle grows")
+    neighbour_max_growth_m: float = param(10.0, "m", 0.0, 100.0, "largest growth of a stale neighbour's keep-clear circle")
 
 
 @dataclass(frozen=True)
@@ -161,21 +166,36 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     n_leaders: list[tuple[float, float]] = []
     n_hulls: list[tuple[float, float]] = []
     n_motion: list[tuple[float, float, float, float]] = []
-    timeout = cfg.node.neighbour_timeout_s
+    stale_s = cfg.node.neighbour_stale_s
     for nb, rx in zip(neighbours, neighbours_rx_s):
-        if nb.vessel == cfg.vessel or now_s - rx > timeout:
+        if nb.vessel == cfg.vessel or not finite(nb.hull_x_m, nb.hull_y_m):
             continue
-        if abs(nb.hull_x_m - hx) > reach or abs(nb.hull_y_m - hy) > reach:
+        age = max(0.0, now_s - rx)
+        moving = finite(nb.yaw_rad, nb.speed_m_s)
+        nvx = nb.speed_m_s * math.cos(nb.yaw_rad) if moving else 0.0
+        nvy = nb.speed_m_s * math.sin(nb.yaw_rad) if moving else 0.0
+        if age <= stale_s:
+            # fresh: where it is now, at the velocity it reported
+            nx, ny = nb.hull_x_m + nvx * age, nb.hull_y_m + nvy * age
+            growth = 0.0
+        else:
+            # stale: its last known position, grown with time (it may have moved anywhere near)
+            nx, ny, nvx, nvy = nb.hull_x_m, nb.hull_y_m, 0.0, 0.0
+            growth = min(cfg.node.neighbour_growth_m_s * (age - stale_s), cfg.node.neighbour_max_growth_m)
+        if abs(nx - hx) > reach + growth or abs(ny - hy) > reach + growth:
             continue
-        if finite(nb.leader_x_m, nb.leader_y_m):
-            n_leaders.append((nb.leader_x_m, nb.leader_y_m))
-        if finite(nb.hull_x_m, nb.hull_y_m):
-            n_hulls.append((nb.hull_x_m, nb.hull_y_m))
-            if finite(nb.yaw_rad, nb.speed_m_s):
-                n_motion.append((nb.hull_x_m, nb.hull_y_m, nb.speed_m_s * math.cos(nb.yaw_rad),
-                                 nb.speed_m_s * math.sin(nb.yaw_rad)))
-            else:
-                n_motion.append((nb.hull_x_m, nb.hull_y_m, 0.0, 0.0))
+        if growth > 0.0:
+            # a grown obstacle acts as a point that much nearer to us
+            dx, dy = hx - nx, hy - ny
+            d = math.hypot(dx, dy)
+            if d > 1e-9:
+                # keep a sliver of distance so the direction (toward or away) stays defined
+                k = min(growth, d - _MIN_SOURCE_DISTANCE_M) / d if d > _MIN_SOURCE_DISTANCE_M else 0.0
+                nx, ny = nx + dx * k, ny + dy * k
+        elif finite(nb.leader_x_m, nb.leader_y_m, nb.leader_vx_m_s, nb.leader_vy_m_s):
+            n_leaders.append((nb.leader_x_m + nb.leader_vx_m_s * age, nb.leader_y_m + nb.leader_vy_m_s * age))
+        n_hulls.append((nx, ny))
+        n_motion.append((nx, ny, nvx, nvy))
     now = leader  # the leader at now_s
     leader = leader_step(leader, target, n_leaders, (hx, hy), (hvx, hvy), n_hulls, r0_eff, cfg.leader, dt_s)
     speed = math.hypot(leader.vx_m_s, leader.vy_m_s)

@@ -33,3 +33,70 @@ def run_sitl(scenario: str | Path, run_dir: Path, speedup: float = 5.0, seed: in
 def assert_no_orphans(pids: list[int]) -> None:
     alive = [p for p in pids if pid_alive(p)]
     assert not alive, f"processes left behind: {alive}"
+
+
+class UdpTap:
+    """A UDP relay between a client (learned from its first datagram) and a server, decoding what passes.
+
+    For SITL tests that watch the vehicle link (commands, modes) without touching the processes.
+    Runs in a thread; stops on close() or after max_s seconds.
+    """
+
+    def __init__(self, server_port: int, max_s: float = 600.0) -> None:
+        import socket
+        import threading
+        import time as _time
+
+        from usv_common.mavlink import dialect
+
+        self._time = _time
+        self.mod = dialect.load()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.server = ("127.0.0.1", server_port)
+        self.client = None
+        self.events: list[tuple[float, str, Any]] = []   # (monotonic time, direction, message)
+        self._stop = False
+        self._deadline = _time.monotonic() + max_s
+        self._parsers = {d: self.mod.MAVLink(None) for d in ("up", "down")}
+        for p in self._parsers.values():
+            p.robust_parsing = True
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop and self._time.monotonic() < self._deadline:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except OSError:
+                continue
+            if addr == self.server:
+                direction, dest = "down", self.client
+            else:
+                self.client = addr
+                direction, dest = "up", self.server
+            if dest is not None:
+                self.sock.sendto(data, dest)
+            parser = self._parsers[direction]
+            try:
+                msgs = parser.parse_buffer(data) or []
+            except Exception:
+                msgs = []
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            parser.expected_length = self.mod.HEADER_LEN_V1 + 2
+            now = self._time.monotonic()
+            for m in msgs:
+                if m.get_type() != "BAD_DATA":
+                    self.events.append((now, direction, m))
+
+    def messages(self, kind: str, direction: str | None = None, since: float = 0.0) -> list[tuple[float, Any]]:
+        return [(t, m) for t, d, m in list(self.events)
+                if m.get_type() == kind and (direction is None or d == direction) and t >= since]
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=2.0)
+        self.sock.close()

@@ -5,6 +5,7 @@ import pytest
 
 from onboard.hull_safety import SafetyParams, closing_speed_limit, limit_speed
 from onboard.node import HullFix, NodeConfig, NodeState, node_step
+from onboard.virtual_leader import LeaderState
 from usv_common.messages import Health, MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
 from usv_common.virtual_structure import Shape, StructureFrame
 
@@ -113,4 +114,30 @@ def test_barrier_stops_a_hull_heading_at_a_neighbour_and_ignores_one_behind():
 def test_barrier_applied_in_the_node():
     nb = VesselState(0.0, 1, 1, 2.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0, 0)   # hull 3 m ahead
     _, out = step(b=bc(), nbs=[nb])
+    assert out.command.speed_m_s == 0.0
+
+
+def _nb_ahead(dist_m, t_s=0.0):
+    return VesselState(t_s, 1, 1, dist_m, 0.0, 0.0, 0.0, dist_m, 0.0, 0.0, 0.0, 0, 0)
+
+
+MOVING = NodeState(leader=LeaderState(1.0, 0.0, 1.5, 0.0))
+
+
+def test_stale_neighbour_is_kept_clear_of_as_a_growing_obstacle():
+    cfg = CFG
+    def speed(age):
+        nb = _nb_ahead(7.0)
+        f = HullFix(age, 0.0, 0.0, 0.0, 1.5)
+        _, out = node_step(MOVING, cfg, age, 0.05, f, bc(t=age), age, SHAPES, [nb], [0.0])
+        return out.command.speed_m_s
+    fresh, stale, very_stale = speed(0.0), speed(5.0), speed(30.0)
+    assert fresh > stale > 0.0
+    assert very_stale == 0.0   # grown past us: never drive into where it may be
+
+
+def test_neighbour_is_never_forgotten():
+    nb = _nb_ahead(3.2)
+    f = HullFix(600.0, 0.0, 0.0, 0.0, 1.5)
+    _, out = node_step(MOVING, CFG, 600.0, 0.05, f, bc(t=600.0), 600.0, SHAPES, [nb], [0.0])
     assert out.command.speed_m_s == 0.0
