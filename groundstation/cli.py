@@ -112,16 +112,73 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _simulate_compare(sc: Any, args: argparse.Namespace) -> int:
+    """Experiment 4.5: both evaluation functions, side by side, on the scenario and on random fields."""
+    import dataclasses
+
+    from groundstation.dwa_compare import CompareScenario, FieldSpec, compare_evaluations, format_comparison
+    from groundstation.dwa import DwaState
+    from groundstation.goal_guidance import body_radius_m, rim
+    from groundstation.lockstep import simulate
+    from groundstation.metrics import compute_metrics
+
+    cfg = sc.gs_config()
+    shape = sc.shapes[sc.shape]
+    path = sc.path
+    r_rim, v_rim = rim(cfg, shape, sc.scale)
+    csc = CompareScenario(sc.name, DwaState(path.start_xy[0], path.start_xy[1], path.heading_rad, 0.0, 0.0),
+                          path.goal_xy, sc.obstacles, body_radius_m(cfg, shape, sc.scale), r_rim, v_rim,
+                          sc.duration_s)
+    seeds = args.seeds if args.seeds is not None else list(range(20))
+    spec = FieldSpec(sc.compare.field_count, float(max(path.goal_xy)), sc.compare.radius_min_m,
+                     sc.compare.radius_max_m)
+    report = compare_evaluations(csc, sc.params.dwa, len(seeds), spec, sc.compare.use_route, seeds[0])
+    mode = "full navigator" if sc.compare.use_route else "bare DWA, as the paper"
+    print(f"DWA evaluation functions compared ({mode}; unicycle rollout of the planned commands)")
+    for line in format_comparison(report):
+        print(line)
+    # the same mission with the fleet in the loop, once per evaluation
+    print(f"lockstep mission with the vessels, per evaluation (seed {sc.seed}):")
+    fleet: dict[str, Any] = {}
+    for e in ("original", "improved"):
+        p = dataclasses.replace(sc.params, dwa=dataclasses.replace(sc.params.dwa, evaluation=e))
+        m = compute_metrics(simulate(dataclasses.replace(sc, params=p)))
+        fleet[e] = m
+        print(f"  {e:9s} reached={m['reached_goal']} time_to_goal_s={_fmt(m['time_to_goal_s'], '', 1)} "
+              f"path_length_m={m['reference_path_length_m']:.1f} "
+              f"min_obstacle_clearance_m={_fmt(m['min_obstacle_clearance_m'], '', 2)}")
+    if args.json:
+        def run_dict(r: Any) -> dict[str, Any]:
+            return {"reached": r.reached, "time_to_goal_s": r.time_to_goal_s, "path_length_m": r.path_length_m,
+                    "min_clearance_m": r.min_clearance_m, "turn_reversals": r.reversals, "failure": r.failure}
+        doc = {"scenario": sc.name, "mode": mode, "single": {e: run_dict(r) for e, r in report.single.items()},
+               "fields": {e: dataclasses.asdict(s) for e, s in report.fields.items()}, "seeds": seeds,
+               "both_reached": report.both_reached, "fleet": fleet}
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(doc, fh, indent=2, default=float)
+            fh.write("\n")
+    if args.plot:
+        from pathlib import Path
+
+        from groundstation.plots import plot_dwa_runs
+        print(f"  wrote {plot_dwa_runs(report.single, csc, Path(args.plot) / f'{sc.name}_dwa_compare.png')}")
+    return EXIT_OK
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from groundstation.lockstep import simulate
     from groundstation.metrics import compute_metrics
     from groundstation.scenario import load_scenario
 
     sc = load_scenario(args.scenario, args.setting)
+    if sc.compare is not None:
+        return _simulate_compare(sc, args)
     seeds = args.seeds if args.seeds is not None else [args.seed if args.seed is not None else sc.seed]
     runs = []
+    last_record = None
     for k, seed in enumerate(seeds):
-        m = compute_metrics(simulate(sc, seed))
+        last_record = simulate(sc, seed)
+        m = compute_metrics(last_record)
         runs.append(m)
         if len(seeds) > 1 and not args.quiet:
             print(f"[{k + 1}/{len(seeds)}] seed {seed}: min separation {_fmt(m['min_separation_m'], 'm', 2)}, "
@@ -129,6 +186,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     result = runs[0] if len(runs) == 1 else aggregate(runs)
     for line in summary_lines(result):
         print(line)
+    if args.plot:
+        from pathlib import Path
+
+        from groundstation.plots import plot_run
+        for p in plot_run(last_record, Path(args.plot), prefix=f"{sc.name}_"):
+            print(f"  wrote {p}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=2)
@@ -308,6 +371,45 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--setting", choices=("default", "paper"), default=None,
                    help="override the file's setting: 'paper' follows the text literally (default: the file's)")
     p.add_argument("--json", metavar="FILE", default=None, help="write the metrics as JSON to FILE")
+    p.add_argument("--plot", metavar="DIR", default=None,
+                   help="write the run's figures (PNG) into DIR (needs the plot extra: matplotlib)")
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from groundstation.lockstep import simulate
+    from groundstation.plots import plot_run
+    from groundstation.scenario import load_scenario
+    from groundstation.tlog_metrics import record_from_tlog
+
+    run = Path(args.run)
+    if run.suffix == ".tlog" or run.is_dir():
+        tlog = run / "mission.tlog" if run.is_dir() else run
+        scenario = Path(args.scenario) if args.scenario else tlog.parent / "scenario.yaml"
+        if not scenario.exists():
+            print(f"usv-gs plot: no scenario beside {tlog}; give it with --scenario", file=sys.stderr)
+            return EXIT_USAGE
+        sc = load_scenario(scenario, args.setting)
+        try:
+            rec = record_from_tlog(tlog, sc)
+        except (OSError, ValueError) as exc:
+            print(f"usv-gs plot: {exc}", file=sys.stderr)
+            return EXIT_FAIL
+    else:
+        sc = load_scenario(run, args.setting)   # a scenario: run it in the lockstep simulator first
+        rec = simulate(sc, args.seed)
+    for p in plot_run(rec, Path(args.out), prefix=f"{sc.name}_"):
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
+def _plot_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run", help="a run folder or its mission.tlog (SITL), or a scenario YAML (lockstep run)")
+    p.add_argument("--out", required=True, help="folder for the PNG figures")
+    p.add_argument("--scenario", default=None, help="the mission file of a tlog (default: scenario.yaml beside it)")
+    p.add_argument("--setting", choices=("default", "paper"), default=None, help="the setting to run or that was run")
+    p.add_argument("--seed", type=int, default=None, help="seed of a lockstep run (default: the file's)")
 
 
 COMMANDS: list[Command] = [
@@ -316,6 +418,7 @@ COMMANDS: list[Command] = [
     ("run", _run_args, cmd_run),
     ("metrics", _metrics_args, cmd_metrics),
     ("tlogdump", _tlogdump_args, cmd_tlogdump),
+    ("plot", _plot_args, cmd_plot),
 ]
 HELP = {
     "simulate": "run a scenario in the lockstep simulator and report its metrics",
@@ -323,6 +426,7 @@ HELP = {
     "run": "run a mission over the fleet link (MAVLink over UDP), recording a tlog",
     "metrics": "compute the metrics of a recorded mission from its tlog",
     "tlogdump": "print a tlog with pymavlink's mavlogdump.py, decoding the fleet's own messages",
+    "plot": "write a run's figures (trajectories, neighbour, reference and obstacle distances) as PNG",
 }
 
 
@@ -357,8 +461,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"usv-gs: config refused: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except UsvError as exc:
+        from groundstation.plots import PlotUnavailable
         print(f"usv-gs: {exc}", file=sys.stderr)
-        return EXIT_FAIL
+        return EXIT_USAGE if isinstance(exc, PlotUnavailable) else EXIT_FAIL
 
 
 if __name__ == "__main__":

@@ -71,6 +71,16 @@ class ScheduleItem:
 
 
 @dataclass(frozen=True)
+class CompareSpec:
+    """Experiment 4.5: compare the DWA's two evaluation functions on this scenario and random fields."""
+
+    use_route: bool = False          # the paper's bare DWA (False) or the full navigator (True)
+    field_count: int = 15            # obstacles per random field
+    radius_min_m: float = 1.0
+    radius_max_m: float = 3.0
+
+
+@dataclass(frozen=True)
 class Params:
     """Every parameter group, after the setting and the file's overrides."""
 
@@ -108,6 +118,7 @@ class Scenario:
     params: Params
     raw_params: Mapping[str, Any]
     origin: Origin = Origin(*DEFAULT_ORIGIN)
+    compare: CompareSpec | None = None
 
     def gs_config(self) -> GsConfig:
         p = self.params
@@ -268,7 +279,8 @@ def _parse_path(r: _Reader) -> Path:
 def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenario:
     """Validate a scenario mapping; raise ConfigError naming the key on any problem."""
     top = _Reader(source, data, "", ("name", "description", "setting", "duration_s", "seed", "formation",
-                                     "vessels", "path", "schedule", "obstacles", "params", "origin"))
+                                     "vessels", "path", "schedule", "obstacles", "params", "origin",
+                                     "compare"))
     name = top.text("name", FsPath(source).stem)
     setting = setting or top.text("setting", "default", SETTINGS)
     if setting not in SETTINGS:
@@ -373,11 +385,22 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     orr = top.child("origin", ("lat_deg", "lon_deg", "alt_m"))
     origin = Origin(orr.num("lat_deg", DEFAULT_ORIGIN[0], -89.0, 89.0), orr.num("lon_deg", DEFAULT_ORIGIN[1], -180.0, 180.0),
                     orr.num("alt_m", DEFAULT_ORIGIN[2], -500.0, 9000.0))
+    compare = None
+    if top.has("compare"):
+        cr = top.child("compare", ("use_route", "field_count", "radius_min_m", "radius_max_m"))
+        use_route = cr.raw("use_route", False)
+        if not isinstance(use_route, bool):
+            raise ConfigError(source, "compare.use_route", f"expected true or false, got {use_route!r}")
+        lo = cr.num("radius_min_m", 1.0, 0.1, 50.0)
+        compare = CompareSpec(use_route, cr.integer("field_count", 15, 0, 200), lo,
+                              cr.num("radius_max_m", 3.0, lo, 50.0))
+        if not isinstance(path, GoalPath):
+            raise ConfigError(source, "compare", "a DWA comparison needs a goal path (path.type: goal)")
     return Scenario(source=source, name=name, description=top.text("description", ""), setting=setting,
                     duration_s=top.num("duration_s", lo=0.1, hi=1e6), seed=top.integer("seed", 0, 0, 2**32 - 1),
                     shapes=shapes, shape=shape_name, scale=scale, vessels=count, poses=poses,
                     random_start=random_start, path=path, schedule=tuple(schedule), obstacles=obstacles,
-                    params=params, raw_params=raw_params, origin=origin)
+                    params=params, raw_params=raw_params, origin=origin, compare=compare)
 
 
 def load_scenario(path: str | FsPath, setting: str | None = None) -> Scenario:

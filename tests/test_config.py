@@ -104,3 +104,27 @@ def test_config_readme_lists_every_parameter_as_the_code_declares_it():
     from groundstation.cli import params_markdown
     readme = (Path(__file__).parent.parent / "config" / "README.md").read_text()
     assert params_markdown().strip() in readme, "config/README.md is stale: regenerate with `usv-gs params`"
+
+
+def test_simulate_dwa_compare_reports_both_evaluations(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["simulate", str(Path(__file__).parent.parent / "config/scenarios/dwa_compare.yaml"),
+                 "--seeds", "0-1", "--json", str(out)]) == 0
+    import json
+    doc = json.loads(out.read_text())
+    assert set(doc["single"]) == {"original", "improved"} and doc["seeds"] == [0, 1]
+    assert set(doc["fleet"]) == {"original", "improved"}
+    text = capsys.readouterr().out
+    assert "original" in text and "improved" in text
+
+
+def test_compare_needs_a_goal_path(tmp_path):
+    with pytest.raises(ConfigError, match="goal path"):
+        load_scenario(write(tmp_path, GOOD + "compare: {use_route: false}\n"))
+
+
+def test_plot_command_writes_figures(tmp_path):
+    pytest.importorskip("matplotlib")
+    assert main(["plot", str(Path(__file__).parent.parent / "config/scenarios/line_tracking.yaml"),
+                 "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "line_tracking_trajectories.png").stat().st_size > 10_000
