@@ -225,6 +225,7 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    import os
     import signal
     from pathlib import Path
 
@@ -246,10 +247,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"usv-gs run: cannot open the fleet link {args.fleet}: {exc}", file=sys.stderr)
         return EXIT_FAIL
+    from groundstation import control as ctl
+    try:
+        control = FleetSocket(args.control)
+    except OSError as exc:
+        print(f"usv-gs run: cannot open the control link {args.control}: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    name = args.name or sc.name
+    if any(g["name"] == name for g in ctl.running()):
+        name = f"{name}-{os.getpid()}"
+    reg = ctl.register(name, int(control.address.rsplit(":", 1)[1]), run_dir)
     tlog = TlogWriter(args.tlog or run_dir / "mission.tlog")
     # the mission beside its record, so `usv-gs metrics RUN/mission.tlog` can judge it alone
     (run_dir / "scenario.yaml").write_text(Path(args.mission).read_text())
     print(f"usv-gs fleet {fleet.address}", flush=True)
+    print(f"usv-gs control {name} {control.address}", flush=True)
     clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     stop = {"flag": False}
 
@@ -260,12 +272,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, on_signal)
     status = (lambda line: print(line, flush=True)) if not args.quiet else None
     gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status,
-                       checkpoint=run_dir / "checkpoint.json", resume=args.resume)
+                       checkpoint=run_dir / "checkpoint.json", resume=args.resume, control=control)
     try:
         result = gs.run(lambda: stop["flag"])
     finally:
+        ctl.unregister(reg)
         tlog.close()
         fleet.close()
+        control.close()
     c = gs.counters
     print(f"usv-gs result {result or 'stopped'} broadcasts {c.broadcasts} broadcast_bytes {c.broadcast_bytes} "
           f"forwarded_bytes {c.forwarded_bytes} announce_bytes {c.announce_bytes} rejected {sum(c.rejected.values())}",
@@ -333,6 +347,141 @@ def _tlogdump_args(p: argparse.ArgumentParser) -> None:
                    help="options passed to mavlogdump.py, e.g. --types USV_STATE (put them after the file)")
 
 
+EXIT_NO_GS = 3
+
+
+def _gs_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gs", default=None, metavar="NAME", help="which running ground station (needed when several run)")
+    p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the answer")
+
+
+def _shape_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", help="a shape of the mission file")
+    _gs_arg(p)
+
+
+def _scale_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("l", type=float, help="the new scale l of eq. 6 (refused outside what eq. 11 allows)")
+    _gs_arg(p)
+
+
+def _goto_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("x", type=float, help="goal north of the formation origin (m), or latitude with --latlon (deg)")
+    p.add_argument("y", type=float, help="goal east of the formation origin (m), or longitude with --latlon (deg)")
+    p.add_argument("--latlon", action="store_true", help="X Y are latitude and longitude in degrees")
+    _gs_arg(p)
+
+
+def _status_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument("--watch", type=float, default=None, metavar="S", help="refresh every S seconds until Ctrl-C")
+    _gs_arg(p)
+
+
+def _command_of(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
+    from groundstation import control as c
+    name = args.command
+    if name == "shape":
+        return c.CMD_SHAPE, {"text": args.name}
+    if name == "scale":
+        return c.CMD_SCALE, {"param1": args.l}
+    if name == "goto":
+        if args.latlon:
+            return c.CMD_GOTO_LATLON, {"lat": args.x, "lon": args.y}
+        return c.CMD_GOTO, {"param1": args.x, "param2": args.y}
+    return {"hold": c.CMD_HOLD, "resume": c.CMD_RESUME, "abort": c.CMD_ABORT}[name], {}
+
+
+def cmd_operator(args: argparse.Namespace) -> int:
+    from groundstation import control as c
+    cmd, kw = _command_of(args)
+    try:
+        gs = c.find(args.gs)
+        reply = c.send_command(int(gs["port"]), cmd, timeout_s=args.timeout, **kw)
+    except c.Ambiguous as exc:
+        print(f"usv-gs {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except c.NoGroundStation as exc:
+        print(f"usv-gs {args.command}: {exc}", file=sys.stderr)
+        return EXIT_NO_GS
+    print(f"{gs['name']}: {'accepted' if reply.ok else 'refused'}: {reply.text}")
+    return EXIT_OK if reply.ok else EXIT_FAIL
+
+
+def status_rows(status: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per vessel from a status answer."""
+    from usv_common.mavlink.codec import ShapeAssembler
+    asm = ShapeAssembler()
+    ann = None
+    for m in status.get("shape_chunks", []):
+        ann = asm.add(m) or ann
+    vessels, links = status["vessels"], status["links"]
+    scale = status.get("mission", {}).get("scale", 1.0)
+    rows = []
+    for v in sorted(set(vessels) | set(links)):
+        s, ln = vessels.get(v), links.get(v, {})
+        row: dict[str, Any] = {"vessel": v, "sysid": v + 1, "slot": s.slot if s else None,
+                               "mode": ln.get("mode"), "armed": ln.get("armed"), "link_age_s": ln.get("age_s"),
+                               "lost": ln.get("lost"), "x_m": s.hull_x_m if s else None,
+                               "y_m": s.hull_y_m if s else None, "speed_m_s": s.speed_m_s if s else None,
+                               "tracking_error_m": None, "neighbour_error_m": None}
+        if s is not None and math.isfinite(s.target_x_m):
+            row["tracking_error_m"] = math.hypot(s.hull_x_m - s.target_x_m, s.hull_y_m - s.target_y_m)
+        if s is not None and ann is not None and 0 <= s.slot < len(ann.shape.slots):
+            worst = 0.0
+            for u, o in vessels.items():
+                if u == v or not (0 <= o.slot < len(ann.shape.slots)):
+                    continue
+                a, b = ann.shape.slots[s.slot], ann.shape.slots[o.slot]
+                design = scale * math.hypot(a[0] - b[0], a[1] - b[1])
+                worst = max(worst, abs(math.hypot(s.hull_x_m - o.hull_x_m, s.hull_y_m - o.hull_y_m) - design))
+            row["neighbour_error_m"] = worst
+        rows.append(row)
+    return rows
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    import time as _time
+
+    from groundstation import control as c
+    from onboard.vehicle import MODE_NAMES
+    while True:
+        try:
+            gs = c.find(args.gs)
+            reply = c.send_command(int(gs["port"]), c.CMD_STATUS, timeout_s=args.timeout)
+        except c.Ambiguous as exc:
+            print(f"usv-gs status: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except c.NoGroundStation as exc:
+            print(f"usv-gs status: {exc}", file=sys.stderr)
+            return EXIT_NO_GS
+        st = reply.status or {}
+        rows = status_rows(st)
+        mission = st.get("mission", {})
+        if args.json:
+            print(json.dumps({"ground_station": gs["name"], "mission": mission, "vessels": rows}, default=str))
+        else:
+            gd = mission.get("goal_distance_m")
+            print(f"{gs['name']}: {reply.text}; t = {mission.get('time_s', 0.0):.1f} s; shape "
+                  f"{mission.get('shape')} (v{mission.get('shape_version')}) scale {mission.get('scale', 1.0):.2f}"
+                  + (f"; {gd:.1f} m to the goal" if gd is not None else ""))
+            print(f"{'slot':>4} {'sysid':>5} {'mode':>8} {'armed':>5} {'link s':>6} {'north m':>8} {'east m':>8} "
+                  f"{'speed':>6} {'track m':>7} {'nbr err m':>9}")
+            for r in rows:
+                def f(key: str, fmt: str) -> str:
+                    v = r[key]
+                    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+                mode = MODE_NAMES.get(r["mode"], str(r["mode"])) if r["mode"] is not None else "-"
+                print(f"{f('slot', 'd'):>4} {r['sysid']:>5} {mode:>8} {('yes' if r['armed'] else 'no'):>5} "
+                      f"{f('link_age_s', '.1f'):>6} {f('x_m', '.1f'):>8} {f('y_m', '.1f'):>8} {f('speed_m_s', '.2f'):>6} "
+                      f"{f('tracking_error_m', '.2f'):>7} {f('neighbour_error_m', '.2f'):>9}"
+                      + ("  LOST" if r["lost"] else ""))
+        if args.watch is None:
+            return EXIT_OK
+        sys.stdout.flush()
+        _time.sleep(args.watch)
+
+
 def _file_log(path: object) -> None:
     fh = logging.FileHandler(str(path))
     fh.setLevel(logging.INFO)
@@ -355,6 +504,9 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run-dir", default="runs/gs", help="folder for the log and the tlog")
     p.add_argument("--tlog", default=None, help="tlog path (default RUN_DIR/mission.tlog)")
     p.add_argument("--wait-timeout", type=float, default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
+    p.add_argument("--control", default="udpin:127.0.0.1:0",
+                   help="local control link for the operator's commands (port 0: the OS chooses)")
+    p.add_argument("--name", default=None, help="name the operator's commands use (--gs NAME); default the mission's")
     p.add_argument("--resume", action="store_true",
                    help="resume the mission of RUN_DIR/checkpoint.json (after a ground-station restart)")
 
@@ -419,6 +571,13 @@ COMMANDS: list[Command] = [
     ("metrics", _metrics_args, cmd_metrics),
     ("tlogdump", _tlogdump_args, cmd_tlogdump),
     ("plot", _plot_args, cmd_plot),
+    ("status", _status_args, cmd_status),
+    ("shape", _shape_args, cmd_operator),
+    ("scale", _scale_args, cmd_operator),
+    ("goto", _goto_args, cmd_operator),
+    ("hold", _gs_arg, cmd_operator),
+    ("resume", _gs_arg, cmd_operator),
+    ("abort", _gs_arg, cmd_operator),
 ]
 HELP = {
     "simulate": "run a scenario in the lockstep simulator and report its metrics",
@@ -426,6 +585,13 @@ HELP = {
     "run": "run a mission over the fleet link (MAVLink over UDP), recording a tlog",
     "metrics": "compute the metrics of a recorded mission from its tlog",
     "tlogdump": "print a tlog with pymavlink's mavlogdump.py, decoding the fleet's own messages",
+    "status": "the running mission: one row per vessel (--json for scripts, --watch to refresh)",
+    "shape": "switch the running formation to a named shape",
+    "scale": "ramp the running formation to a scale",
+    "goto": "send the running formation to a goal (fleet-frame metres, or --latlon)",
+    "hold": "hold the fleet: every vessel to zero speed and HOLD",
+    "resume": "resume a held mission",
+    "abort": "abort the mission: every vessel to HOLD at once, for good",
     "plot": "write a run's figures (trajectories, neighbour, reference and obstacle distances) as PNG",
 }
 

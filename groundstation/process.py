@@ -11,6 +11,7 @@ in on).  Every message sent and received is recorded to a .tlog.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -18,14 +19,17 @@ import os
 import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
+from groundstation.control import (CMD_ABORT, CMD_GOTO, CMD_GOTO_LATLON, CMD_HOLD, CMD_RESUME, CMD_SCALE,
+                                   CMD_SHAPE, CMD_STATUS)
+from groundstation.reference import GoalPath
 from groundstation.scenario import Scenario
 from groundstation.station import (GsState, current, frame_of, gs_init, gs_resume, gs_step, request_scale,
                                    request_shape, set_mission, start_mission)
 from onboard.inbox import GS_SYSID
 from usv_common.clock import Clock
-from usv_common.errors import UsvError
+from usv_common.errors import FormationError, UsvError
 from usv_common.geo import Origin
 from usv_common.mavlink.codec import FleetCodec, decode_state
 from usv_common.mavlink.fleet_link import Addr, FleetSocket
@@ -51,8 +55,11 @@ class VesselLink:
     addr: Addr | None = None
     last_rx_s: float = -math.inf
     state: VesselState | None = None
+    state_raw: bytes = b""
     acked_version: int = -1
     lost: bool = False
+    mode: int | None = None
+    armed: bool = False
 
 
 @dataclass
@@ -71,7 +78,7 @@ class GroundStation:
     def __init__(self, sc: Scenario, fleet: FleetSocket, clock: Clock, origin: Origin,
                  tlog: TlogWriter | None = None, wait_timeout_s: float = 60.0,
                  status: Callable[[str], None] | None = None, checkpoint: Path | None = None,
-                 resume: bool = False) -> None:
+                 resume: bool = False, control: FleetSocket | None = None) -> None:
         self.sc = sc
         self.cfg = sc.gs_config()
         self.fleet = fleet
@@ -96,6 +103,7 @@ class GroundStation:
         self._done_at: float | None = None
         self._t_start: float | None = None
         self.checkpoint = checkpoint
+        self.control = control
         self._next_checkpoint = -math.inf
         self._resume_mt = 0.0
         if resume:
@@ -136,6 +144,7 @@ class GroundStation:
                     self._reject(now, "USV_STATE: out of range or wrong vessel")
                     continue
                 vl.state = vs
+                vl.state_raw = raw
                 if vs.shape_version != self.gs.shape_version or vs.health & Health.NO_SHAPE:
                     # e.g. a restarted onboard process: announce again until it acknowledges
                     if vl.acked_version >= self.gs.shape_version:
@@ -144,6 +153,9 @@ class GroundStation:
                         self._next_announce = -math.inf
                     vl.acked_version = -1
                 self._send_all_forward(raw, src)
+            elif kind == "HEARTBEAT":
+                vl.mode = None if msg.custom_mode == 255 else int(msg.custom_mode)
+                vl.armed = bool(msg.base_mode & 128)
             elif kind == "USV_SHAPE_ACK":
                 if msg.vessel == src:
                     vl.acked_version = max(vl.acked_version, int(msg.version))
@@ -198,6 +210,10 @@ class GroundStation:
         if self._t_start is None:
             self._t_start = now
         self._receive(now)
+        if self.control is not None:
+            for msg, addr in self.control.recv():
+                if msg.get_type() == "USV_COMMAND":
+                    self._on_command(msg, addr, now)
         for v in self.vessels.values():
             if not v.lost and v.addr is not None and now - v.last_rx_s > LINK_LOST_S:
                 v.lost = True
@@ -226,6 +242,10 @@ class GroundStation:
                 self.phase = "running"
                 log.info("mission started")
             self._broadcast(now, MissionState.IDLE if self.phase != "running" else None)
+        elif self.phase == "running" and self.gs.mission == MissionState.ABORTED:
+            self._broadcast(now)
+            if self._done_at is not None and now - self._done_at > 2.0:
+                return False
         elif self.phase == "running":
             assert self.mission_t0 is not None
             mt = now - self.mission_t0
@@ -262,6 +282,91 @@ class GroundStation:
                 log.info("schedule at %.1f s: %s", mt, item)
             except UsvError as exc:
                 log.error("schedule at %.1f s refused: %s", mt, exc)
+
+    # ------------------------------------------------------------ operator commands
+    def _on_command(self, m: Any, addr: Addr, now: float) -> None:
+        c = int(m.command)
+        text = m.text if isinstance(m.text, str) else bytes(m.text).decode("ascii", "replace")
+        text = text.rstrip("\x00")
+        ok, answer = True, ""
+        try:
+            if c == CMD_STATUS:
+                answer = f"{self.phase}, mission {self.gs.mission.name.lower()}"
+            elif self.phase not in ("running", "assigning", "waiting") or self.gs.mission == MissionState.ABORTED:
+                ok, answer = False, f"the mission is {self.phase} ({self.gs.mission.name.lower()})"
+            elif c == CMD_SHAPE:
+                self.gs = request_shape(self.gs, self.cfg, text, self._positions())
+                self._next_announce = -math.inf
+                answer = f"shape {text} (version {self.gs.shape_version})"
+            elif c == CMD_SCALE:
+                self.gs = request_scale(self.gs, self.cfg, float(m.param1))
+                answer = f"scale to {m.param1:g} at {self.cfg.formation.scale_rate_1_s:g}/s"
+            elif c in (CMD_GOTO, CMD_GOTO_LATLON):
+                if c == CMD_GOTO:
+                    x, y = float(m.param1), float(m.param2)
+                else:
+                    x, y = self.origin.to_local(m.lat * 1e-7, m.lon * 1e-7)
+                if not (math.isfinite(x) and math.isfinite(y)) or max(abs(x), abs(y)) > 1e5:
+                    raise FormationError(f"goal ({x}, {y}) is not a place in the fleet frame")
+                self._goto(x, y)
+                answer = f"goto ({x:.1f}, {y:.1f}) m"
+            elif c == CMD_HOLD:
+                if self.gs.mission != MissionState.RUNNING:
+                    raise FormationError(f"cannot hold: the mission is {self.gs.mission.name.lower()}")
+                self.gs = set_mission(self.gs, MissionState.HOLD)
+                answer = "holding: every vessel to zero speed and HOLD"
+            elif c == CMD_RESUME:
+                if self.gs.mission != MissionState.HOLD:
+                    raise FormationError(f"cannot resume: the mission is {self.gs.mission.name.lower()}")
+                self.gs = set_mission(self.gs, MissionState.RUNNING)
+                answer = "resumed"
+            elif c == CMD_ABORT:
+                self.gs = set_mission(self.gs, MissionState.ABORTED)
+                self.result = "aborted"
+                self._done_at = now
+                self.phase = "running"
+                answer = "aborted: every vessel to HOLD, for good"
+            else:
+                ok, answer = False, f"unknown command {c}"
+        except (UsvError, ValueError) as exc:
+            ok, answer = False, str(exc)
+        log.info("operator command %d %r: %s %s", c, text, "accepted" if ok else "refused", answer)
+        self._reply(m.seq, ok, answer, addr, status=(c == CMD_STATUS), now=now)
+
+    def _reply(self, seq: int, ok: bool, text: str, addr: Addr, status: bool, now: float) -> None:
+        assert self.control is not None
+        mod = self.codec.mod
+        packets = [self.codec.pack(mod.MAVLink_usv_command_ack_message(seq, 0 if ok else 1,
+                                                                       text.encode("ascii", "replace")[:100]))]
+        if status:
+            mt = now - self.mission_t0 if self.mission_t0 is not None else 0.0
+            goal = getattr(self.cfg.path, "goal_xy", None)
+            gd = math.hypot(goal[0] - self.gs.ref.x_m, goal[1] - self.gs.ref.y_m) if goal else math.nan
+            phase = {"waiting": 0, "assigning": 1, "running": 2, "ending": 3}.get(self.phase, 3)
+            packets.append(self.codec.pack(mod.MAVLink_usv_mission_status_message(
+                mt, gd, self.gs.scale, self.gs.shape_version, phase, int(self.gs.mission), len(self.vessels),
+                self.gs.shape_name.encode("ascii", "replace")[:16])))
+            for v in self.vessels.values():
+                age = now - v.last_rx_s if math.isfinite(v.last_rx_s) else 1e9
+                packets.append(self.codec.pack(mod.MAVLink_usv_vessel_link_message(
+                    min(age, 1e9), v.vessel, int(v.lost), 255 if v.mode is None else v.mode, int(v.armed))))
+                if v.state_raw:
+                    packets.append(v.state_raw)
+            packets += [self.codec.pack(x) for x in self.codec.shape(current(self.gs))]
+        for p in packets:
+            self.control.send(p, addr)
+
+    def _goto(self, x: float, y: float) -> None:
+        """A new goal: the reference goes there with the DWA, from where it is."""
+        from groundstation.goal_guidance import goal_init
+        r = self.gs.ref
+        path = GoalPath((r.x_m, r.y_m), r.heading_rad, (x, y))
+        self.cfg = dataclasses.replace(self.cfg, path=path)
+        shape = current(self.gs).shape
+        g = goal_init(self.cfg, path, shape, self.gs.scale, (r.x_m, r.y_m), r.heading_rad)
+        g = dataclasses.replace(g, speed_m_s=math.hypot(r.vx_m_s, r.vy_m_s), yaw_rate_rad_s=r.heading_rate_rad_s)
+        self.gs = dataclasses.replace(self.gs, goal=g, status=g.status, reason=g.reason, reached_time_s=None,
+                                      ref=dataclasses.replace(r, done=False))
 
     def _save_checkpoint(self, mt: float) -> None:
         """What a restarted ground station needs to resume (written atomically)."""

@@ -34,6 +34,7 @@ from usv_common.errors import ConfigError
 log = logging.getLogger(__name__)
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 _GS_PORT = re.compile(r"^usv-gs fleet udpin:127\.0\.0\.1:(\d+)")
+_GS_CONTROL = re.compile(r"^usv-gs control (\S+) udpin:127\.0\.0\.1:(\d+)")
 _SIM_PORT = re.compile(r"^usv-sim instance (\d+) sysid (\d+) link udpin:127\.0\.0\.1:(\d+)")
 
 
@@ -148,6 +149,7 @@ class SitlRun:
         self.fleet = Fleet(run_dir)
         self.gs: Child | None = None
         self.gs_port: int | None = None
+        self.gs_name: str | None = None
         self.sim_ports: dict[int, int] = {}
         self.hull_cfg = run_dir / "hull.yaml"
         self.hull_cfg.write_text(yaml.safe_dump(dict(self.sc.raw_params.get("hull") or {})))
@@ -165,6 +167,7 @@ class SitlRun:
             name = f"groundstation-{len(self.fleet.children)}"
         self.gs = self.fleet.start(name, argv)
         self.gs_port = int(self.gs.wait_line(_GS_PORT, 30.0).group(1))
+        self.gs_name = self.gs.wait_line(_GS_CONTROL, 30.0).group(1)
         return self.gs
 
     def start_sim(self, i: int) -> int:

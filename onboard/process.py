@@ -155,8 +155,10 @@ class Onboard:
         if now >= self._next_hb_s:
             self._next_hb_s = now + HEARTBEAT_PERIOD_S
             self.vehicle.heartbeat()
+            # on the fleet link the vessel speaks for its vehicle: its mode and armed state
+            base = 1 | (128 if v.armed else 0)
             self.fleet.send(self.codec.pack(self.codec.mod.MAVLink_heartbeat_message(
-                11, 8, 0, v.mode or 0, 4, 3)))
+                11, 8, base, v.mode if v.mode is not None else 255, 4, 3)))
         if v.sysid is not None and now >= self._next_rates_s and not self._rates_ok(now):
             self._next_rates_s = now + RATE_RETRY_S
             for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE):

@@ -59,5 +59,40 @@
       <field type="float" name="cmd_speed" units="m/s">Forward speed commanded this tick.</field>
       <field type="float" name="cmd_yaw_rate" units="rad/s">Turn rate commanded this tick, positive clockwise.</field>
     </message>
+    <message id="40110" name="USV_COMMAND">
+      <description>An operator's command to the ground station, on its local control link (usv-gs CLI).</description>
+      <field type="uint16_t" name="seq">Sequence number, echoed in USV_COMMAND_ACK.</field>
+      <field type="uint8_t" name="command">1 status, 2 shape, 3 scale, 4 goto (fleet frame), 5 goto (lat/lon), 6 hold, 7 resume, 8 abort.</field>
+      <field type="float" name="param1">scale, or goto north (m).</field>
+      <field type="float" name="param2">goto east (m).</field>
+      <field type="int32_t" name="lat" units="degE7">goto latitude.</field>
+      <field type="int32_t" name="lon" units="degE7">goto longitude.</field>
+      <field type="char[16]" name="text">shape name.</field>
+    </message>
+    <message id="40111" name="USV_COMMAND_ACK">
+      <description>The ground station's answer to a USV_COMMAND.</description>
+      <field type="uint16_t" name="seq">Sequence number of the command.</field>
+      <field type="uint8_t" name="result">0 accepted, 1 refused.</field>
+      <field type="char[100]" name="text">What was done, or why it was refused.</field>
+    </message>
+    <message id="40112" name="USV_MISSION_STATUS">
+      <description>The mission as the ground station sees it, sent with each status answer.</description>
+      <field type="float" name="time_s" units="s">Mission time (simulated seconds in SITL).</field>
+      <field type="float" name="goal_distance" units="m">Reference point to the goal, NaN without a goal.</field>
+      <field type="float" name="scale">Formation scale.</field>
+      <field type="uint16_t" name="shape_version">Formation version.</field>
+      <field type="uint8_t" name="phase">0 waiting, 1 assigning, 2 running, 3 ending.</field>
+      <field type="uint8_t" name="mission">Mission state as broadcast.</field>
+      <field type="uint8_t" name="vessels">Number of vessels.</field>
+      <field type="char[16]" name="shape">Shape name.</field>
+    </message>
+    <message id="40113" name="USV_VESSEL_LINK">
+      <description>One vessel's link as the ground station sees it, sent with each status answer.</description>
+      <field type="float" name="age_s" units="s">Time since anything was heard from the vessel.</field>
+      <field type="uint8_t" name="vessel">Vessel index.</field>
+      <field type="uint8_t" name="lost">1 if marked lost.</field>
+      <field type="uint8_t" name="mode">The vehicle's mode (custom_mode of its heartbeat), 255 unknown.</field>
+      <field type="uint8_t" name="armed">1 if the vehicle is armed.</field>
+    </message>
   </messages>
 </mavlink>
