@@ -242,8 +242,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     run_dir = Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     _file_log(run_dir / "groundstation.log")
+    key = None
+    if args.key:
+        from usv_common.mavlink.signing import load_key
+        key = load_key(args.key)      # ConfigError (exit 2) for a missing, malformed or readable key file
     try:
-        fleet = FleetSocket(args.fleet)
+        fleet = FleetSocket(args.fleet, key=key)
     except OSError as exc:
         print(f"usv-gs run: cannot open the fleet link {args.fleet}: {exc}", file=sys.stderr)
         return EXIT_FAIL
@@ -273,6 +277,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     status = (lambda line: print(line, flush=True)) if not args.quiet else None
     gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status,
                        checkpoint=run_dir / "checkpoint.json", resume=args.resume, control=control)
+    if key is not None:
+        fleet.sign_outgoing(gs.codec.mav)
+        log.info("fleet link signed (MAVLink 2 signing)")
     try:
         result = gs.run(lambda: stop["flag"])
     finally:
@@ -281,8 +288,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         fleet.close()
         control.close()
     c = gs.counters
+    fc = fleet.counters
     print(f"usv-gs result {result or 'stopped'} broadcasts {c.broadcasts} broadcast_bytes {c.broadcast_bytes} "
-          f"forwarded_bytes {c.forwarded_bytes} announce_bytes {c.announce_bytes} rejected {sum(c.rejected.values())}",
+          f"forwarded_bytes {c.forwarded_bytes} announce_bytes {c.announce_bytes} rejected {sum(c.rejected.values())} "
+          f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} unsigned {getattr(fc, 'rx_unsigned', 0)} "
+          f"bad_signature {getattr(fc, 'rx_bad_signature', 0)} replayed {getattr(fc, 'rx_replayed', 0)}",
           flush=True)
     return EXIT_OK if result == "completed" else EXIT_FAIL
 
@@ -482,6 +492,17 @@ def cmd_status(args: argparse.Namespace) -> int:
         _time.sleep(args.watch)
 
 
+def cmd_keygen(args: argparse.Namespace) -> int:
+    from usv_common.mavlink.signing import keygen
+    keygen(args.file)
+    print(f"wrote a new 32-byte fleet key to {args.file} (mode 0600); copy it to every vessel over a secure channel")
+    return EXIT_OK
+
+
+def _keygen_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="the key file to create (refused if it exists)")
+
+
 def _file_log(path: object) -> None:
     fh = logging.FileHandler(str(path))
     fh.setLevel(logging.INFO)
@@ -504,6 +525,8 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run-dir", default="runs/gs", help="folder for the log and the tlog")
     p.add_argument("--tlog", default=None, help="tlog path (default RUN_DIR/mission.tlog)")
     p.add_argument("--wait-timeout", type=float, default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
+    p.add_argument("--key", default=None, metavar="FILE",
+                   help="fleet signing key (usv-gs keygen FILE): sign everything sent, drop unsigned/forged/replayed")
     p.add_argument("--control", default="udpin:127.0.0.1:0",
                    help="local control link for the operator's commands (port 0: the OS chooses)")
     p.add_argument("--name", default=None, help="name the operator's commands use (--gs NAME); default the mission's")
@@ -571,6 +594,7 @@ COMMANDS: list[Command] = [
     ("metrics", _metrics_args, cmd_metrics),
     ("tlogdump", _tlogdump_args, cmd_tlogdump),
     ("plot", _plot_args, cmd_plot),
+    ("keygen", _keygen_args, cmd_keygen),
     ("status", _status_args, cmd_status),
     ("shape", _shape_args, cmd_operator),
     ("scale", _scale_args, cmd_operator),
@@ -592,6 +616,7 @@ HELP = {
     "hold": "hold the fleet: every vessel to zero speed and HOLD",
     "resume": "resume a held mission",
     "abort": "abort the mission: every vessel to HOLD at once, for good",
+    "keygen": "write a new per-fleet MAVLink 2 signing key, readable by its owner only",
     "plot": "write a run's figures (trajectories, neighbour, reference and obstacle distances) as PNG",
 }
 

@@ -127,7 +127,7 @@ class GroundStation:
             src = msg.get_srcSystem() - 1
             vl = self.vessels.get(src)
             if vl is None:
-                self._reject(now, f"{msg.get_type()}: unknown system id {src + 1}")
+                self._reject(now, f"{msg.get_type()}: unknown system id")
                 continue
             if vl.addr != addr:
                 if vl.addr is not None:
@@ -169,7 +169,7 @@ class GroundStation:
 
     def _reject(self, now: float, why: str) -> None:
         self.counters.rejected[why] = self.counters.rejected.get(why, 0) + 1
-        self._warn.warn(now, why, "rejected: %s", why)
+        self._warn.warn(now, "rejected", "rejected: %s", why)
 
     # ------------------------------------------------------------ phases
     def _positions(self) -> list[tuple[float, float]] | None:

@@ -129,10 +129,14 @@ class Scenario:
         p = self.params
         return NodeConfig(slot, p.vessel, p.leader, p.tracking, p.node, p.safety)
 
-    def onboard_document(self, vessel: int, vehicle: str, fleet: str) -> dict[str, Any]:
+    def onboard_document(self, vessel: int, vehicle: str, fleet: str, key_file: str | None = None) -> dict[str, Any]:
         """The onboard config file for one vessel of this scenario (the onboard groups of params)."""
         raw = {k: dict(v) for k, v in self.raw_params.items() if k in ONBOARD_GROUPS and v}
-        return {"vessel": vessel, "vehicle": vehicle, "fleet": fleet, "setting": self.setting, "params": raw}
+        doc: dict[str, Any] = {"vessel": vessel, "vehicle": vehicle, "fleet": fleet, "setting": self.setting,
+                               "params": raw}
+        if key_file:
+            doc["key_file"] = key_file
+        return doc
 
     def with_setting(self, setting: str) -> "Scenario":
         """The same scenario under another setting (the file's overrides still apply on top)."""

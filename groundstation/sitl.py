@@ -134,7 +134,7 @@ class SitlRun:
     """The processes of one SITL mission, started step by step (tests use the steps directly)."""
 
     def __init__(self, scenario_path: str, speedup: float, seed: int | None, setting: str | None,
-                 run_dir: Path, extra_gs: Sequence[str] = ()) -> None:
+                 run_dir: Path, extra_gs: Sequence[str] = (), signing: bool = True) -> None:
         from groundstation.scenario import load_scenario
 
         self.scenario_path = scenario_path
@@ -153,6 +153,13 @@ class SitlRun:
         self.sim_ports: dict[int, int] = {}
         self.hull_cfg = run_dir / "hull.yaml"
         self.hull_cfg.write_text(yaml.safe_dump(dict(self.sc.raw_params.get("hull") or {})))
+        # MAVLink 2 signing on the fleet link, on by default: a fresh key per run, owner-only
+        self.key_file: Path | None = None
+        if signing:
+            from usv_common.mavlink.signing import keygen
+            self.key_file = run_dir / "fleet.key"
+            if not self.key_file.exists():
+                keygen(self.key_file)
 
     def start_gs(self, name: str = "groundstation", resume: bool = False) -> Child:
         """The ground station (again on the same port, and resuming, after a restart)."""
@@ -163,6 +170,8 @@ class SitlRun:
             argv += ["--setting", self.setting]
         if resume:
             argv.append("--resume")
+        if self.key_file is not None:
+            argv += ["--key", str(self.key_file)]
         if self.gs is not None and name == "groundstation":
             name = f"groundstation-{len(self.fleet.children)}"
         self.gs = self.fleet.start(name, argv)
@@ -187,7 +196,8 @@ class SitlRun:
         assert self.gs_port is not None
         vport = vehicle_port if vehicle_port is not None else self.sim_ports[i]
         fport = fleet_port if fleet_port is not None else self.gs_port
-        doc = self.sc.onboard_document(i, f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{fport}")
+        doc = self.sc.onboard_document(i, f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{fport}",
+                                       str(self.key_file) if self.key_file else None)
         cfg_path = self.run_dir / f"onboard-{i}.yaml"
         cfg_path.write_text(yaml.safe_dump(doc, sort_keys=False))
         return self.fleet.start(name or f"onboard-{i}", [sys.executable, "-m", "onboard.cli", str(cfg_path),
@@ -212,9 +222,10 @@ class SitlRun:
 
 
 def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | None, run_dir: Path,
-           timeout_s: float, live: bool, extra_gs: Sequence[str] = ()) -> tuple[int, dict[str, Any] | None, Fleet]:
+           timeout_s: float, live: bool, extra_gs: Sequence[str] = (),
+           signing: bool = True) -> tuple[int, dict[str, Any] | None, Fleet]:
     """Run one SITL mission; returns (exit code, metrics, the fleet of stopped processes)."""
-    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs)
+    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs, signing)
     fleet = run.fleet
     stop = {"flag": False}
 
@@ -271,6 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run-dir", type=Path, default=None, help="run folder (default runs/NAME-TIME)")
     p.add_argument("--timeout", type=float, default=None, help="wall seconds before giving up (default: 2x the mission + 60)")
     p.add_argument("--json", default=None, help="also write the metrics to this file")
+    p.add_argument("--no-signing", action="store_true", help="leave the fleet link unsigned (signing is on by default)")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more output")
     p.add_argument("-q", "--quiet", action="store_true", help="no live status, only the result")
     return p
@@ -298,7 +310,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     timeout = args.timeout or (2.0 * sc.duration_s / args.speedup + 60.0)
     try:
         code, metrics, _ = launch(args.scenario, args.speedup, args.seed, args.setting, run_dir, timeout,
-                                  not args.quiet)
+                                  not args.quiet, signing=not args.no_signing)
     except RuntimeError as exc:
         print(f"usv-sitl: {exc}", file=sys.stderr)
         return EXIT_FAIL

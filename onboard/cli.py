@@ -41,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="onboard config YAML (vessel, vehicle, fleet, params); see config/onboard.example.yaml")
     p.add_argument("--vehicle", default=None, help="override the config's vehicle connection string")
     p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT)")
+    p.add_argument("--key", default=None, metavar="FILE", help="fleet signing key file (overrides the config's key_file)")
     p.add_argument("--speedup", type=float, default=1.0, help="SITL only: run the clock S times faster (same S as usv-sim)")
     p.add_argument("--duration", type=float, default=None, help="exit after this many (simulated) seconds; default: run until stopped")
     p.add_argument("--check", action="store_true", help="report the vehicle's heartbeat, mode, GPS fix and telemetry rates, then exit")
@@ -130,8 +131,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     from usv_common.clock import MonotonicClock, ScaledClock
     from usv_common.mavlink.fleet_link import FleetSocket
 
+    key = None
+    key_file = args.key or cfg.key_file
     try:
-        fleet_sock = FleetSocket(fleet)
+        if key_file:
+            from usv_common.mavlink.signing import load_key
+            key = load_key(key_file)
+        fleet_sock = FleetSocket(fleet, key=key)
     except ConfigError as exc:
         print(f"usv-onboard: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -145,6 +151,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAIL
     clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     node = Onboard(cfg.node, link, fleet_sock, clock, cfg.link.state_rate_hz, cfg.link.telemetry_rate_hz)
+    if key is not None:
+        fleet_sock.sign_outgoing(node.codec.mav)
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: FrameType | None) -> None:

@@ -71,12 +71,13 @@ class OnboardConfig:
     setting: str
     node: NodeConfig
     link: LinkParams = field(default_factory=LinkParams)
+    key_file: str | None = None
 
 
 def parse_onboard(data: Any, source: str) -> OnboardConfig:
     if not isinstance(data, Mapping):
         raise ConfigError(source, "", f"expected a mapping, got {type(data).__name__}")
-    allowed = ("vessel", "vehicle", "fleet", "setting", "params")
+    allowed = ("vessel", "vehicle", "fleet", "setting", "params", "key_file")
     for k in data:
         if k not in allowed:
             raise ConfigError(source, str(k), f"unknown key (allowed: {', '.join(allowed)})")
@@ -89,6 +90,9 @@ def parse_onboard(data: Any, source: str) -> OnboardConfig:
         if not isinstance(v, str) or not v:
             raise ConfigError(source, key, f"expected a connection string, got {v!r}")
         conns[key] = v
+    key_file = data.get("key_file")
+    if key_file is not None and (not isinstance(key_file, str) or not key_file):
+        raise ConfigError(source, "key_file", f"expected the path of the fleet key file, got {key_file!r}")
     setting = data.get("setting", "default")
     if setting not in SETTINGS:
         raise ConfigError(source, "setting", f"expected one of {', '.join(SETTINGS)}, got {setting!r}")
@@ -100,7 +104,7 @@ def parse_onboard(data: Any, source: str) -> OnboardConfig:
             raise ConfigError(source, f"params.{k}", f"unknown parameter group (allowed: {', '.join(ONBOARD_GROUPS)})")
     g = {name: build_group(name, cls, raw.get(name), setting, source) for name, cls in ONBOARD_GROUPS.items()}
     node = NodeConfig(vessel, g["vessel"], g["leader"], g["tracking"], g["node"], g["safety"])
-    return OnboardConfig(source, vessel, conns["vehicle"], conns["fleet"], setting, node, g["link"])
+    return OnboardConfig(source, vessel, conns["vehicle"], conns["fleet"], setting, node, g["link"], key_file)
 
 
 def load_onboard(path: str | Path) -> OnboardConfig:

@@ -16,6 +16,7 @@ from typing import Any, Callable
 from usv_common.geo import Origin
 from usv_common.mavlink.codec import FleetCodec, ShapeAssembler, decode_state, decode_structure
 from usv_common.messages import ShapeAnnouncement, StructureBroadcast, VesselState
+from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +39,7 @@ class FleetInbox:
         self.rejected: Counter[str] = Counter()
         self.unknown: Counter[str] = Counter()
         self.outbox: list[bytes] = []          # replies to send on the fleet link (acks)
+        self._warn = RateLimitedLog(log)
         self._handlers: dict[str, Callable[[Any, float], None]] = {
             "USV_STRUCTURE": self._on_structure,
             "USV_SHAPE": self._on_shape,
@@ -117,7 +119,7 @@ class FleetInbox:
             return
         origin = Origin(lat, lon, msg.altitude * 1e-3)
         if self.origin is not None and origin != self.origin:
-            log.warning("formation origin changed to %.7f, %.7f", lat, lon)
+            self._warn.warn(now_s, "origin", "formation origin changed to %.7f, %.7f", lat, lon)
         self.origin = origin
 
     def _on_state(self, msg: Any, now_s: float) -> None:

@@ -93,27 +93,41 @@ class VehicleLink:
     def poll(self, now_s: float) -> list[Any]:
         """Handle every pending message; return them (for logs)."""
         got = []
+        mav = self.conn.mav
+        datagrams = isinstance(self.conn, mavutil.mavudp)
         for _ in range(self.MAX_READS):
             try:
-                msg = self.conn.recv_msg()
-            except Exception as exc:  # serial hiccups, bad frames: count and go on
+                data = self.conn.recv(65535)
+            except Exception as exc:  # serial hiccups, a vanished device: count and go on
                 self.bad += 1
                 log.debug("vehicle recv: %r", exc)
                 break
-            if msg is None:
+            if not data:
                 break
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
+            try:
+                msgs = mav.parse_buffer(data) or []
+            except Exception as exc:  # a malformed frame must not stop the loop
                 self.bad += 1
-                continue
-            h = self._handlers.get(kind)
-            if h is not None:
-                try:
-                    h(msg, now_s)
-                except Exception as exc:
+                log.debug("vehicle parser: %r", exc)
+                msgs = []
+                datagrams = True   # drop the partial state below
+            if datagrams:
+                # a datagram holds whole packets: a truncated one must not swallow the next
+                mav.buf, mav.buf_index = bytearray(), 0
+                mav.expected_length = self.mod.HEADER_LEN_V1 + 2
+            for msg in msgs:
+                kind = msg.get_type()
+                if kind == "BAD_DATA":
                     self.bad += 1
-                    log.debug("vehicle handler %s: %r", kind, exc)
-            got.append(msg)
+                    continue
+                h = self._handlers.get(kind)
+                if h is not None:
+                    try:
+                        h(msg, now_s)
+                    except Exception as exc:
+                        self.bad += 1
+                        log.debug("vehicle handler %s: %r", kind, exc)
+                got.append(msg)
         return got
 
     def _is_vehicle(self, msg: Any) -> bool:

@@ -448,8 +448,8 @@ class VehicleServer:
 
     def _cmd_get_message_interval(self, args: CommandArgs, now_s: float) -> int:
         msg_id = args.params[0]
-        if not math.isfinite(msg_id):
-            return RESULT_DENIED
+        if not math.isfinite(msg_id) or not 0 <= msg_id <= 0xFFFF:
+            return RESULT_DENIED   # MESSAGE_INTERVAL's message_id is a uint16
         interval = self._interval_s.get(int(msg_id), None)
         # MESSAGE_INTERVAL: -1 = not sent, otherwise the interval in us.
         interval_us = -1 if interval is None else int(round(interval * 1e6))

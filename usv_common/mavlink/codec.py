@@ -143,8 +143,10 @@ class ShapeAssembler:
         parts = self._parts.setdefault(m.version, {})
         first = next(iter(parts.values()), None)
         if first is not None and first.count != m.count:
+            # chunks of one version disagree: drop what was collected and start again from this one,
+            # so a stray (or forged) chunk cannot block the version for good
             self.rejected += 1
-            return None
+            parts.clear()
         parts[m.offset] = m
         need = range(0, m.count, CHUNK)
         if not all(o in parts for o in need):

@@ -6,6 +6,25 @@ sends to a fixed address (a vessel).  One datagram carries whole packets, so
 the parser is reset after each; bad bytes never raise out of recv(), they
 are counted.  Raw bytes of each received message are kept for forwarding
 and for the tlog.
+
+Signing (MAVLink 2, see usv_common.mavlink.signing): with ``key=`` the
+socket's parser accepts only packets signed with that key and newer than
+the last accepted of their stream; unsigned, wrongly signed, replayed and
+stale packets, and message ids the dialect does not know (pymavlink would
+pass those on unchecked), are dropped and counted in ``counters``
+(rx_unsigned, rx_bad_signature, rx_replayed, rx_stale, rx_unknown_id).
+The socket only checks.  Packets are packed elsewhere, by
+``FleetCodec.pack`` with the codec's own MAVLink object, so the sending
+codec needs the key too; both sides of every process need it::
+
+    fleet = FleetSocket("udpout:127.0.0.1:14600", key=key)   # incoming: checked
+    codec = FleetCodec(sysid, compid)
+    fleet.sign_outgoing(codec.mav)    # outgoing: signed (= enable_signing(codec.mav, key, link_id))
+
+Raw packets forwarded unchanged (the ground station relaying vessel states)
+keep their sender's signature, which the final receiver checks.  A keyed
+socket counts in tx_unsigned the datagrams it is asked to send unsigned (a
+codec left without the key), warns once, and sends them anyway.
 """
 from __future__ import annotations
 
@@ -17,6 +36,7 @@ from typing import Any
 
 from usv_common.errors import ConfigError
 from usv_common.mavlink import dialect
+from usv_common.mavlink.signing import SigningState, enable_signing, is_signed_frame
 
 log = logging.getLogger(__name__)
 _CONN = re.compile(r"^(?P<mode>udpin|udpout):(?P<host>[^:]+):(?P<port>\d{1,5})$")
@@ -30,10 +50,21 @@ class LinkCounters:
     rx_datagrams: int = 0
     rx_bytes: int = 0
     rx_messages: int = 0
-    rx_bad: int = 0
+    rx_bad: int = 0            # malformed frames (bad CRC, length, prefix); not signature rejects
+    rx_unsigned: int = 0       # with a key: dropped, no signature
+    rx_bad_signature: int = 0  # with a key: dropped, signed with another key or altered
+    rx_replayed: int = 0       # with a key: dropped, timestamp not newer than the stream's last
+    rx_stale: int = 0          # with a key: dropped, a new stream more than a minute behind our clock
+    rx_unknown_id: int = 0     # with a key: dropped, a message id not in the dialect (cannot be verified)
     tx_datagrams: int = 0
     tx_bytes: int = 0
     tx_errors: int = 0
+    tx_unsigned: int = 0       # with a key: datagrams sent that were not signed (a codec without the key)
+
+    @property
+    def rx_rejected_signing(self) -> int:
+        """Every message dropped by the signature check."""
+        return self.rx_unsigned + self.rx_bad_signature + self.rx_replayed + self.rx_stale + self.rx_unknown_id
 
 
 def parse_connection(text: str, what: str = "--fleet") -> tuple[str, str, int]:
@@ -45,16 +76,27 @@ def parse_connection(text: str, what: str = "--fleet") -> tuple[str, str, int]:
 
 
 class FleetSocket:
-    """A non-blocking UDP MAVLink endpoint with its own parser."""
+    """A non-blocking UDP MAVLink endpoint with its own parser.
+
+    key: the fleet's 32-byte signing key, or None for no signing (then
+    everything well formed is accepted).  link_id: the link id given to
+    codecs by :meth:`sign_outgoing`.
+    """
 
     MAX_DATAGRAMS_PER_POLL = 512
 
-    def __init__(self, connection: str, mod: Any = None) -> None:
+    def __init__(self, connection: str, mod: Any = None, *, key: bytes | None = None, link_id: int = 0) -> None:
         self.mode, host, port = parse_connection(connection)
         self.mod = mod if mod is not None else dialect.load()
         self.rx = self.mod.MAVLink(None)
         self.rx.robust_parsing = True
         self.counters = LinkCounters()
+        self._key = key
+        self.link_id = link_id
+        # checks only: this parser never packs
+        self.signing: SigningState | None = (enable_signing(self.rx, key, link_id, sign_outgoing=False)
+                                             if key is not None else None)
+        self._warned_tx_unsigned = False
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.remote: Addr | None = None
@@ -74,13 +116,27 @@ class FleetSocket:
             host, port = self.remote
         return f"{self.mode}:{host}:{port}"
 
+    @property
+    def signed(self) -> bool:
+        """True when a key is configured (incoming packets are checked)."""
+        return self.signing is not None
+
+    def sign_outgoing(self, mav: Any) -> SigningState:
+        """Sign what a MAVLink object (e.g. a FleetCodec's ``codec.mav``) packs with this socket's key."""
+        if self._key is None:
+            raise ValueError("FleetSocket.sign_outgoing: this socket has no key")
+        return enable_signing(mav, self._key, self.link_id)
+
     def _reset(self) -> None:
         self.rx.buf = bytearray()
         self.rx.buf_index = 0
         self.rx.expected_length = self.mod.HEADER_LEN_V1 + 2
 
     def recv(self) -> list[tuple[Any, Addr]]:
-        """Every message that arrived, with its sender's address; BAD_DATA is counted, not returned."""
+        """Every message that arrived, with its sender's address; BAD_DATA is counted, not returned.
+
+        With a key, only messages whose signature was verified are returned.
+        """
         out: list[tuple[Any, Addr]] = []
         for _ in range(self.MAX_DATAGRAMS_PER_POLL):
             try:
@@ -101,10 +157,15 @@ class FleetSocket:
             self._reset()
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
-                    self.counters.rx_bad += 1
+                    if getattr(m, "reason", "") != "Invalid signature":
+                        self.counters.rx_bad += 1
                     continue
                 self.counters.rx_messages += 1
                 out.append((m, addr))
+        if self.signing is not None:
+            sc, c = self.signing.counters, self.counters
+            c.rx_unsigned, c.rx_bad_signature, c.rx_replayed, c.rx_stale, c.rx_unknown_id = (
+                sc.unsigned, sc.bad_signature, sc.replayed, sc.stale, sc.unknown_id)
         return out
 
     def send(self, data: bytes, addr: Addr | None = None) -> None:
@@ -112,6 +173,12 @@ class FleetSocket:
         target = addr if addr is not None else self.remote
         if target is None:
             return
+        if self._key is not None and not is_signed_frame(data):
+            self.counters.tx_unsigned += 1
+            if not self._warned_tx_unsigned:
+                self._warned_tx_unsigned = True
+                log.warning("fleet link has a key but is sending unsigned packets: sign the codec "
+                            "(FleetSocket.sign_outgoing(codec.mav))")
         try:
             self.sock.sendto(data, target)
             self.counters.tx_datagrams += 1
