@@ -134,7 +134,8 @@ class SitlRun:
     """The processes of one SITL mission, started step by step (tests use the steps directly)."""
 
     def __init__(self, scenario_path: str, speedup: float, seed: int | None, setting: str | None,
-                 run_dir: Path, extra_gs: Sequence[str] = (), signing: bool = True) -> None:
+                 run_dir: Path, extra_gs: Sequence[str] = (), signing: bool = True,
+                 key_file: Path | None = None) -> None:
         from groundstation.scenario import load_scenario
 
         self.scenario_path = scenario_path
@@ -154,8 +155,8 @@ class SitlRun:
         self.hull_cfg = run_dir / "hull.yaml"
         self.hull_cfg.write_text(yaml.safe_dump(dict(self.sc.raw_params.get("hull") or {})))
         # MAVLink 2 signing on the fleet link, on by default: a fresh key per run, owner-only
-        self.key_file: Path | None = None
-        if signing:
+        self.key_file: Path | None = key_file
+        if signing and key_file is None:
             from usv_common.mavlink.signing import keygen
             self.key_file = run_dir / "fleet.key"
             if not self.key_file.exists():
@@ -223,9 +224,9 @@ class SitlRun:
 
 def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | None, run_dir: Path,
            timeout_s: float, live: bool, extra_gs: Sequence[str] = (),
-           signing: bool = True) -> tuple[int, dict[str, Any] | None, Fleet]:
+           signing: bool = True, key_file: Path | None = None) -> tuple[int, dict[str, Any] | None, Fleet]:
     """Run one SITL mission; returns (exit code, metrics, the fleet of stopped processes)."""
-    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs, signing)
+    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs, signing, key_file)
     fleet = run.fleet
     stop = {"flag": False}
 
@@ -283,6 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=None, help="wall seconds before giving up (default: 2x the mission + 60)")
     p.add_argument("--json", default=None, help="also write the metrics to this file")
     p.add_argument("--no-signing", action="store_true", help="leave the fleet link unsigned (signing is on by default)")
+    p.add_argument("--key", type=Path, default=None, metavar="FILE",
+                   help="use this fleet key file (default: a fresh key in the run folder)")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more output")
     p.add_argument("-q", "--quiet", action="store_true", help="no live status, only the result")
     return p
@@ -306,11 +309,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.speedup > 0:
         print("usv-sitl: --speedup must be > 0", file=sys.stderr)
         return EXIT_USAGE
+    if args.key is not None:
+        from usv_common.mavlink.signing import load_key
+        try:
+            load_key(args.key)           # refuse a missing, malformed or readable key before anything starts
+        except ConfigError as exc:
+            print(f"usv-sitl: key refused: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     run_dir = args.run_dir or Path("runs") / f"{sc.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
     timeout = args.timeout or (2.0 * sc.duration_s / args.speedup + 60.0)
     try:
         code, metrics, _ = launch(args.scenario, args.speedup, args.seed, args.setting, run_dir, timeout,
-                                  not args.quiet, signing=not args.no_signing)
+                                  not args.quiet, signing=not args.no_signing, key_file=args.key)
     except RuntimeError as exc:
         print(f"usv-sitl: {exc}", file=sys.stderr)
         return EXIT_FAIL

@@ -168,8 +168,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.info("loop: %d ticks, %d overruns (%.3f %%), lateness p99 %.1f ms, inbox rejected %s",
                  st.ticks, st.overruns, 100 * st.overrun_fraction(), 1000 * st.lateness_p99_s(),
                  dict(node.inbox.rejected))
+        fc = fleet_sock.counters
         print(f"usv-onboard vessel {cfg.vessel} loop ticks {st.ticks} overruns {st.overruns} "
-              f"lateness_p99_ms {1000 * st.lateness_p99_s():.2f} busy_s {st.busy_s:.3f}", flush=True)
+              f"lateness_p99_ms {1000 * st.lateness_p99_s():.2f} busy_s {st.busy_s:.3f} "
+              f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} inbox_rejected {sum(node.inbox.rejected.values())} "
+              f"max_cmd_speed {node.counters.max_cmd_speed_m_s:.3f} max_cmd_yaw_rate {node.counters.max_cmd_yaw_rate_rad_s:.3f}",
+              flush=True)
         link.close()
         fleet_sock.close()
     return EXIT_OK

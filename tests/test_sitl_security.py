@@ -1,0 +1,162 @@
+"""Issue 6 with the real processes: lossy links, an attacker against a signed fleet, bad config."""
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from groundstation.sitl import SitlRun
+from tests.faultrelay import FaultRelay
+from tests.sitl_helpers import UdpTap, assert_no_orphans, pid_alive
+from usv_common.mavlink.codec import FleetCodec
+from usv_common.mavlink.signing import enable_signing
+from usv_common.messages import MissionState, StructureBroadcast, VesselState
+from usv_common.virtual_structure import StructureFrame
+
+SC = Path(__file__).parent.parent / "config" / "scenarios"
+SPEEDUP = 5.0
+pytestmark = pytest.mark.sitl
+
+
+def run_to_end(run: SitlRun, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and run.gs.proc.poll() is None:
+        time.sleep(0.1)
+    assert run.gs.proc.poll() == 0, "the mission did not complete"
+
+
+def test_lossy_fleet_links_still_meet_the_bars(tmp_path):
+    run = SitlRun(str(SC / "obstacle_avoidance.yaml"), SPEEDUP, None, None, tmp_path / "run")
+    relays = []
+    try:
+        run.start_gs()
+        for i in range(run.sc.vessels):
+            run.start_sim(i)
+            # 20 % loss, 0-200 ms delay (simulated time), 5 % duplicates, 5 % reordering, both directions
+            relay = FaultRelay(target=("127.0.0.1", run.gs_port), drop=0.2, delay_s=(0.0, 0.2 / SPEEDUP),
+                               duplicate=0.05, reorder=0.05, seed=i)
+            relays.append(relay)
+            run.start_onboard(i, fleet_port=relay.port)
+        run_to_end(run, 150 / SPEEDUP + 60)
+    finally:
+        for r in relays:
+            r.close()
+        run.fleet.stop_all()
+    assert_no_orphans(run.fleet.pids())
+    m = run.metrics()
+    dropped = sum(r.counters.up.dropped + r.counters.down.dropped for r in relays)
+    print(f"figure: lossy run dropped {dropped} datagrams; formation error max {m['formation_error_m']['max']}, "
+          f"near obstacles {m['avoidance_formation_error_m']}, clearance {m['min_obstacle_clearance_m']:.2f}, "
+          f"separation {m['min_separation_m']:.2f}")
+    assert dropped > 100
+    assert m["reached_goal"] and m["min_obstacle_clearance_m"] >= 1.0 and m["min_separation_m"] >= 2.5
+
+
+def test_attacker_gets_nothing_accepted_by_a_signed_fleet(tmp_path):
+    run = SitlRun(str(SC / "obstacle_avoidance.yaml"), SPEEDUP, None, None, tmp_path / "run")
+    assert run.key_file is not None
+    taps = []
+    stop = threading.Event()
+    sent = {"n": 0}
+    try:
+        run.start_gs()
+        for i in range(run.sc.vessels):
+            run.start_sim(i)
+            tap = UdpTap(run.gs_port)   # the attacker "captures" vessel i's fleet traffic here
+            taps.append(tap)
+            run.start_onboard(i, fleet_port=tap.port)
+
+        def attack() -> None:
+            import socket
+            forger = FleetCodec(250, 190)            # claims to be the ground station, has no key
+            impostor = FleetCodec(2, 191)            # claims to be vessel 1, signs with a key of its own
+            enable_signing(impostor.mav, bytes(range(1, 33)), 0)
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            frame = StructureFrame(0, 0, 0, 0, 0, 0, 0, 0, 0, 1.0, 0)
+            k = 0
+            while not stop.is_set():
+                k += 1
+                abort = forger.pack(forger.structure(StructureBroadcast(1e6 + k, MissionState.ABORTED, 0, frame)))
+                fake = impostor.pack(impostor.state(VesselState(1e6 + k, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)))
+                targets = [("127.0.0.1", run.gs_port)] + [t.client for t in taps if t.client]
+                for addr in targets:
+                    s.sendto(abort, addr)
+                    s.sendto(fake, addr)
+                    sent["n"] += 2
+                # replays of genuine signed packets captured on the vessels' links
+                for t in taps:
+                    for _, d, m in list(t.events)[-5:]:
+                        data = bytes(m.get_msgbuf())
+                        s.sendto(data, ("127.0.0.1", run.gs_port) if d == "up" else t.client or ("127.0.0.1", 9))
+                        sent["n"] += 1
+                time.sleep(0.02)
+            s.close()
+
+        attacker = threading.Thread(target=attack, daemon=True)
+        attacker.start()
+        run_to_end(run, 150 / SPEEDUP + 60)
+    finally:
+        stop.set()
+        for t in taps:
+            t.close()
+        run.fleet.stop_all()
+    assert_no_orphans(run.fleet.pids())
+    def counter(name: str, key: str) -> int:
+        text = (run.run_dir / name).read_text().splitlines()
+        fields = next(line for line in text if line.startswith(("usv-gs result", "usv-onboard vessel"))).split()
+        return int(fields[fields.index(key) + 1])
+    gs_rej = counter("groundstation.out", "signing_rejected")
+    ob_rej = [counter(f"onboard-{i}.out", "signing_rejected") for i in range(run.sc.vessels)]
+    speeds = [float((run.run_dir / f"onboard-{i}.out").read_text().split("max_cmd_speed ")[1].split()[0])
+              for i in range(run.sc.vessels)]
+    print(f"figure: attacker sent {sent['n']} packets; rejected by signature: ground station {gs_rej}, "
+          f"onboard {ob_rej} (total {gs_rej + sum(ob_rej)}); max commanded speed {max(speeds):.2f} m/s")
+    assert gs_rej + sum(ob_rej) >= 0.95 * sent["n"]
+    assert max(speeds) <= 2.0
+    m = run.metrics()
+    assert m["reached_goal"] and m["min_obstacle_clearance_m"] >= 1.0 and m["min_separation_m"] >= 2.5
+
+
+BAD = {
+    "yaml_syntax": ("formation: [unclosed\n", "YAML syntax error"),
+    "unknown_key": ("colour: red\n", "unknown key"),
+    "wrong_type": ("duration_s: soon\n", "expected a finite number"),
+    "out_of_range": ("params: {leader: {c1: 99}}\n", "out of range"),
+    "eq11": ("params: {leader: {r0_m: 8}}\n", "eq. 11"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_config_exits_2_and_starts_nothing(tmp_path, case):
+    extra, words = BAD[case]
+    text = (SC / "three_line.yaml").read_text()
+    if case == "yaml_syntax":
+        text = extra + text
+    elif case == "wrong_type":
+        text = text.replace("duration_s: 200", extra.strip())
+    else:
+        text = text.replace("params:\n", "params_placeholder:\n") if case in ("out_of_range", "eq11") else text
+        text = text.replace("params_placeholder:\n  reference: {cruise_speed_m_s: 1.0}\n", "") + extra
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    out = subprocess.run([sys.executable, "-m", "groundstation.sitl", str(p), "--run-dir", str(tmp_path / "run")],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert words in out.stderr
+    assert not (tmp_path / "run").exists(), "something was started"
+
+
+@pytest.mark.parametrize("case", ["missing", "world_readable"])
+def test_bad_key_file_exits_2_and_starts_nothing(tmp_path, case):
+    key = tmp_path / "fleet.key"
+    if case == "world_readable":
+        key.write_text("ab" * 32 + "\n")
+        os.chmod(key, 0o644)
+    out = subprocess.run([sys.executable, "-m", "groundstation.sitl", str(SC / "three_line.yaml"), "--key", str(key),
+                          "--run-dir", str(tmp_path / "run")], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "key" in out.stderr
+    assert not (tmp_path / "run").exists()
