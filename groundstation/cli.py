@@ -275,8 +275,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     status = (lambda line: print(line, flush=True)) if not args.quiet else None
+    gcs = None
+    if args.gcs != "none":
+        try:
+            gcs = FleetSocket(args.gcs)
+        except (OSError, ConfigError) as exc:
+            print(f"usv-gs run: cannot open the GCS output {args.gcs}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status,
-                       checkpoint=run_dir / "checkpoint.json", resume=args.resume, control=control)
+                       checkpoint=run_dir / "checkpoint.json", resume=args.resume, control=control, gcs=gcs)
     if key is not None:
         fleet.sign_outgoing(gs.codec.mav)
         log.info("fleet link signed (MAVLink 2 signing)")
@@ -527,6 +534,9 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wait-timeout", type=float, default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
     p.add_argument("--key", default=None, metavar="FILE",
                    help="fleet signing key (usv-gs keygen FILE): sign everything sent, drop unsigned/forged/replayed")
+    p.add_argument("--gcs", default="udpout:127.0.0.1:14550",
+                   help="ground control station output (QGroundControl/MAVProxy): every vessel's heartbeat, "
+                        "position, attitude, status and text; their commands to one vessel reach it; 'none' = off")
     p.add_argument("--control", default="udpin:127.0.0.1:0",
                    help="local control link for the operator's commands (port 0: the OS chooses)")
     p.add_argument("--name", default=None, help="name the operator's commands use (--gs NAME); default the mission's")

@@ -27,7 +27,8 @@ from groundstation.reference import GoalPath
 from groundstation.scenario import Scenario
 from groundstation.station import (GsState, current, frame_of, gs_init, gs_resume, gs_step, request_scale,
                                    request_shape, set_mission, start_mission)
-from onboard.inbox import GS_SYSID
+from onboard.inbox import GCS_TO_VEHICLE, GS_SYSID, VEHICLE_TO_GCS
+from onboard.vehicle import COMPANION_COMPONENT
 from usv_common.clock import Clock
 from usv_common.errors import FormationError, UsvError
 from usv_common.geo import Origin
@@ -78,7 +79,8 @@ class GroundStation:
     def __init__(self, sc: Scenario, fleet: FleetSocket, clock: Clock, origin: Origin,
                  tlog: TlogWriter | None = None, wait_timeout_s: float = 60.0,
                  status: Callable[[str], None] | None = None, checkpoint: Path | None = None,
-                 resume: bool = False, control: FleetSocket | None = None) -> None:
+                 resume: bool = False, control: FleetSocket | None = None,
+                 gcs: FleetSocket | None = None) -> None:
         self.sc = sc
         self.cfg = sc.gs_config()
         self.fleet = fleet
@@ -104,6 +106,8 @@ class GroundStation:
         self._t_start: float | None = None
         self.checkpoint = checkpoint
         self.control = control
+        self.gcs = gcs
+        self.gcs_forwarded = 0
         self._next_checkpoint = -math.inf
         self._resume_mt = 0.0
         if resume:
@@ -138,6 +142,11 @@ class GroundStation:
                 vl.lost = False
                 log.warning("vessel %d found again", src)
             kind = msg.get_type()
+            if self.gcs is not None and kind in VEHICLE_TO_GCS and msg.get_srcComponent() != COMPANION_COMPONENT:
+                self.gcs.send(raw)             # the vessel's autopilot, as a GCS expects to see it
+                self.gcs_forwarded += 1
+                if kind != "HEARTBEAT":
+                    continue
             if kind == "USV_STATE":
                 vs = decode_state(msg, len(self.vessels))
                 if vs is None or vs.vessel != src:
@@ -214,6 +223,8 @@ class GroundStation:
             for msg, addr in self.control.recv():
                 if msg.get_type() == "USV_COMMAND":
                     self._on_command(msg, addr, now)
+        if self.gcs is not None:
+            self._from_gcs(now)
         for v in self.vessels.values():
             if not v.lost and v.addr is not None and now - v.last_rx_s > LINK_LOST_S:
                 v.lost = True
@@ -282,6 +293,19 @@ class GroundStation:
                 log.info("schedule at %.1f s: %s", mt, item)
             except UsvError as exc:
                 log.error("schedule at %.1f s refused: %s", mt, exc)
+
+    def _from_gcs(self, now: float) -> None:
+        """A ground control station's requests to one vessel go to that vessel only (MAVLink routing)."""
+        assert self.gcs is not None
+        for msg, addr in self.gcs.recv():
+            if self.gcs.remote is None or addr != self.gcs.remote:
+                self.gcs.remote = addr                    # answer the GCS where it speaks from
+            kind = msg.get_type()
+            target = getattr(msg, "target_system", None)
+            vl = self.vessels.get(target - 1) if isinstance(target, int) else None
+            if kind not in GCS_TO_VEHICLE or vl is None or vl.addr is None:
+                continue
+            self.fleet.send(bytes(msg.pack(self.codec.mav)), vl.addr)
 
     # ------------------------------------------------------------ operator commands
     def _on_command(self, m: Any, addr: Addr, now: float) -> None:

@@ -35,6 +35,9 @@ class LinkParams:
 
     state_rate_hz: float = param(5.0, "Hz", 0.2, 50.0, "rate of this vessel's USV_STATE on the fleet link")
     telemetry_rate_hz: float = param(20.0, "Hz", 1.0, 50.0, "GLOBAL_POSITION_INT and ATTITUDE rate asked of the autopilot")
+    gcs_rate_hz: float = param(1.0, "Hz", 0.0, 10.0,
+                               "rate of the vehicle's position, attitude and status relayed for the ground control "
+                               "station (its heartbeats and STATUSTEXT always); 0 = off")
 
 
 # What the paper setting changes in the onboard groups: the text read literally.

@@ -21,7 +21,14 @@ from usv_common.ratelimit import RateLimitedLog
 log = logging.getLogger(__name__)
 
 GS_SYSID = 250            # the ground station's system id on the fleet link
-RESTART_GAP_S = 5.0       # a broadcast this much older than the last means the ground station restarted
+RESTART_GAP_S = 5.0
+# a ground control station's requests the ground station relays to one vessel's autopilot
+GCS_TO_VEHICLE = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST",
+                  "PARAM_SET", "REQUEST_DATA_STREAM")
+# what the vessel relays from its autopilot for the ground control station
+VEHICLE_TO_GCS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS", "STATUSTEXT", "COMMAND_ACK",
+                  "PARAM_VALUE")
+VEHICLE_TO_GCS_ALWAYS = ("HEARTBEAT", "STATUSTEXT", "COMMAND_ACK", "PARAM_VALUE")       # a broadcast this much older than the last means the ground station restarted
 
 
 class FleetInbox:
@@ -48,6 +55,10 @@ class FleetInbox:
             "HEARTBEAT": lambda m, t: None,
             "USV_SHAPE_ACK": lambda m, t: None,
         }
+        # what a ground control station may ask of this vessel's autopilot (relayed by the ground station)
+        for kind in GCS_TO_VEHICLE:
+            self._handlers[kind] = self._on_for_vehicle
+        self.to_vehicle: list[Any] = []
 
     @property
     def formations(self) -> dict[int, ShapeAnnouncement]:
@@ -121,6 +132,15 @@ class FleetInbox:
         if self.origin is not None and origin != self.origin:
             self._warn.warn(now_s, "origin", "formation origin changed to %.7f, %.7f", lat, lon)
         self.origin = origin
+
+    def _on_for_vehicle(self, msg: Any, now_s: float) -> None:
+        if not self._from_gs(msg):
+            self.rejected[f"{msg.get_type()}: not from the ground station"] += 1
+            return
+        if getattr(msg, "target_system", None) != self.vessel + 1:
+            return   # for another vessel
+        if len(self.to_vehicle) < 64:
+            self.to_vehicle.append(msg)
 
     def _on_state(self, msg: Any, now_s: float) -> None:
         vs = decode_state(msg, self.max_vessels)

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
-from onboard.inbox import FleetInbox
+from onboard.inbox import VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS, FleetInbox
 from onboard.node import NodeConfig, NodeState, node_step
 from onboard.vehicle import MODE_GUIDED, MODE_HOLD, MODE_NAMES, VehicleLink
 from usv_common.clock import Clock
@@ -52,7 +52,7 @@ class Onboard:
     """One vessel's companion-computer process (links injected, clock injected)."""
 
     def __init__(self, cfg: NodeConfig, vehicle: VehicleLink, fleet: FleetSocket, clock: Clock,
-                 state_rate_hz: float = 5.0, telemetry_rate_hz: float = 20.0) -> None:
+                 state_rate_hz: float = 5.0, telemetry_rate_hz: float = 20.0, gcs_rate_hz: float = 1.0) -> None:
         self.cfg = cfg
         self.vehicle = vehicle
         self.fleet = fleet
@@ -64,6 +64,9 @@ class Onboard:
         self.state_period_s = 1.0 / state_rate_hz
         self.telemetry_rate_hz = telemetry_rate_hz
         self.counters = OnboardCounters()
+        self.gcs_period_s = 1.0 / gcs_rate_hz if gcs_rate_hz > 0 else math.inf
+        self._next_gcs: dict[str, float] = {}
+        self.relay_codec: FleetCodec | None = None   # speaks for the vehicle on the fleet link
         self._warn = RateLimitedLog(log)
         self._next_state_s = -math.inf
         self._next_hb_s = -math.inf
@@ -83,12 +86,15 @@ class Onboard:
 
     def tick(self, now: float) -> None:
         dt = self.loop.period_s
-        self.vehicle.poll(now)
+        self._relay_to_gcs(now, self.vehicle.poll(now))
         for msg, _addr in self.fleet.recv():
             self.inbox.handle(msg, now)
         for reply in self.inbox.outbox:
             self.fleet.send(reply)
         self.inbox.outbox.clear()
+        for req in self.inbox.to_vehicle:
+            self.vehicle._send(req)   # a GCS's request, relayed to the autopilot under our own system id
+        self.inbox.to_vehicle.clear()
         self._housekeeping(now)
 
         fix = self.vehicle.view.fix(self.inbox.origin, now)
@@ -149,6 +155,28 @@ class Onboard:
             c.last_cmd = (speed, yaw_rate)
             c.max_cmd_speed_m_s = max(c.max_cmd_speed_m_s, speed)
             c.max_cmd_yaw_rate_rad_s = max(c.max_cmd_yaw_rate_rad_s, abs(yaw_rate))
+
+    def _relay_to_gcs(self, now: float, msgs: list) -> None:
+        """Relay the autopilot's telemetry for the ground control station, rate-limited per type."""
+        v = self.vehicle.view
+        if self.gcs_period_s == math.inf or v.sysid is None:
+            return
+        if self.relay_codec is None:
+            self.relay_codec = FleetCodec(v.sysid, v.compid, self.codec.mod)
+            if self.fleet.signed:
+                self.fleet.sign_outgoing(self.relay_codec.mav)
+        for m in msgs:
+            kind = m.get_type()
+            if kind not in VEHICLE_TO_GCS or m.get_srcSystem() != v.sysid:
+                continue
+            if kind not in VEHICLE_TO_GCS_ALWAYS:
+                if now < self._next_gcs.get(kind, -math.inf):
+                    continue
+                self._next_gcs[kind] = now + self.gcs_period_s
+            try:
+                self.fleet.send(self.relay_codec.pack(m))
+            except Exception as exc:  # a message we cannot re-pack is not worth the loop
+                log.debug("relay %s: %r", kind, exc)
 
     def _housekeeping(self, now: float) -> None:
         v = self.vehicle.view
