@@ -441,7 +441,8 @@ def status_rows(status: dict[str, Any]) -> list[dict[str, Any]]:
                                "mode": ln.get("mode"), "armed": ln.get("armed"), "link_age_s": ln.get("age_s"),
                                "lost": ln.get("lost"), "x_m": s.hull_x_m if s else None,
                                "y_m": s.hull_y_m if s else None, "speed_m_s": s.speed_m_s if s else None,
-                               "tracking_error_m": None, "neighbour_error_m": None}
+                               "tracking_error_m": None, "neighbour_error_m": None,
+                               "health": s.health if s else None}
         if s is not None and math.isfinite(s.target_x_m):
             row["tracking_error_m"] = math.hypot(s.hull_x_m - s.target_x_m, s.hull_y_m - s.target_y_m)
         if s is not None and ann is not None and 0 <= s.slot < len(ann.shape.slots):
@@ -492,7 +493,7 @@ def cmd_status(args: argparse.Namespace) -> int:
                 print(f"{f('slot', 'd'):>4} {r['sysid']:>5} {mode:>8} {('yes' if r['armed'] else 'no'):>5} "
                       f"{f('link_age_s', '.1f'):>6} {f('x_m', '.1f'):>8} {f('y_m', '.1f'):>8} {f('speed_m_s', '.2f'):>6} "
                       f"{f('tracking_error_m', '.2f'):>7} {f('neighbour_error_m', '.2f'):>9}"
-                      + ("  LOST" if r["lost"] else ""))
+                      + ("  LOST" if r["lost"] else "") + ("  OUTSIDE FENCE" if (r["health"] or 0) & 32 else ""))
         if args.watch is None:
             return EXIT_OK
         sys.stdout.flush()

@@ -158,12 +158,13 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
             if publish:
                 packet = vessel_codecs[i].pack(vessel_codecs[i].state(sm))
                 for m in gs_codec.parse(packet):
-                    vs = decode_state(m, n)
+                    vs = decode_state(m, n)      # once: every receiver gets the same bytes
                     if vs is not None:
                         gs_known[i] = vs
+                    src = m.get_srcSystem()
                     for j in range(n):
                         if j != i:
-                            inboxes[j].handle(m, t)
+                            inboxes[j].accept_state(vs, src, t)
         box0 = inboxes[0]
         bcast = box0.broadcast
         assert bcast is not None

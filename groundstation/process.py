@@ -152,6 +152,9 @@ class GroundStation:
                 if vs is None or vs.vessel != src:
                     self._reject(now, "USV_STATE: out of range or wrong vessel")
                     continue
+                if vs.health & Health.OUTSIDE_FENCE and not (vl.state and vl.state.health & Health.OUTSIDE_FENCE):
+                    log.error("vessel %d is outside the geofence at (%.1f, %.1f): it holds", src, vs.hull_x_m,
+                              vs.hull_y_m)
                 vl.state = vs
                 vl.state_raw = raw
                 if vs.shape_version != self.gs.shape_version or vs.health & Health.NO_SHAPE:

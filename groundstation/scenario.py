@@ -119,6 +119,7 @@ class Scenario:
     raw_params: Mapping[str, Any]
     origin: Origin = Origin(*DEFAULT_ORIGIN)
     compare: CompareSpec | None = None
+    geofence: tuple[tuple[float, float], ...] | None = None
 
     def gs_config(self) -> GsConfig:
         p = self.params
@@ -127,7 +128,7 @@ class Scenario:
 
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params
-        return NodeConfig(slot, p.vessel, p.leader, p.tracking, p.node, p.safety)
+        return NodeConfig(slot, p.vessel, p.leader, p.tracking, p.node, p.safety, self.geofence)
 
     def onboard_document(self, vessel: int, vehicle: str, fleet: str, key_file: str | None = None) -> dict[str, Any]:
         """The onboard config file for one vessel of this scenario (the onboard groups of params)."""
@@ -136,6 +137,8 @@ class Scenario:
                                "params": raw}
         if key_file:
             doc["key_file"] = key_file
+        if self.geofence is not None:
+            doc["geofence"] = [list(p) for p in self.geofence]
         return doc
 
     def with_setting(self, setting: str) -> "Scenario":
@@ -284,7 +287,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     """Validate a scenario mapping; raise ConfigError naming the key on any problem."""
     top = _Reader(source, data, "", ("name", "description", "setting", "duration_s", "seed", "formation",
                                      "vessels", "path", "schedule", "obstacles", "params", "origin",
-                                     "compare"))
+                                     "compare", "geofence"))
     name = top.text("name", FsPath(source).stem)
     setting = setting or top.text("setting", "default", SETTINGS)
     if setting not in SETTINGS:
@@ -389,6 +392,13 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     orr = top.child("origin", ("lat_deg", "lon_deg", "alt_m"))
     origin = Origin(orr.num("lat_deg", DEFAULT_ORIGIN[0], -89.0, 89.0), orr.num("lon_deg", DEFAULT_ORIGIN[1], -180.0, 180.0),
                     orr.num("alt_m", DEFAULT_ORIGIN[2], -500.0, 9000.0))
+    from onboard.config import parse_geofence
+    geofence = parse_geofence(top.raw("geofence"), source)
+    if geofence is not None:
+        from usv_common.geometry import inside_polygon
+        for i, (x, y, _) in enumerate(poses or ()):
+            if not inside_polygon(x, y, geofence):
+                raise ConfigError(source, f"vessels.start.poses[{i}]", "starts outside the geofence")
     compare = None
     if top.has("compare"):
         cr = top.child("compare", ("use_route", "field_count", "radius_min_m", "radius_max_m"))
@@ -404,7 +414,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
                     duration_s=top.num("duration_s", lo=0.1, hi=1e6), seed=top.integer("seed", 0, 0, 2**32 - 1),
                     shapes=shapes, shape=shape_name, scale=scale, vessels=count, poses=poses,
                     random_start=random_start, path=path, schedule=tuple(schedule), obstacles=obstacles,
-                    params=params, raw_params=raw_params, origin=origin, compare=compare)
+                    params=params, raw_params=raw_params, origin=origin, compare=compare, geofence=geofence)
 
 
 def load_scenario(path: str | FsPath, setting: str | None = None) -> Scenario:

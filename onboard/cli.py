@@ -65,16 +65,19 @@ def run_check(cfg: object, connection: str, timeout_s: float) -> int:
     counts = {"GLOBAL_POSITION_INT": 0, "ATTITUDE": 0}
     first: dict[str, float] = {}
     asked = False
+    next_hb = 0.0
     try:
         while time.monotonic() - t0 < timeout_s:
             now = time.monotonic()
+            if now >= next_hb:
+                link.heartbeat()    # a UDP autopilot learns where we are from our first packet
+                next_hb = now + 1.0
             for m in link.poll(now):
                 k = m.get_type()
                 if k in counts and link.view.sysid is not None and m.get_srcSystem() == link.view.sysid:
                     counts[k] += 1
                     first.setdefault(k, now)
             if link.view.sysid is not None and not asked:
-                link.heartbeat()
                 for mid in (MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE):
                     link.request_interval(mid, 10.0)
                 asked = True

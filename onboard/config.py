@@ -33,9 +33,11 @@ SETTINGS = ("default", "paper")
 class LinkParams:
     """Rates of the onboard process's links."""
 
-    state_rate_hz: float = param(5.0, "Hz", 0.2, 50.0, "rate of this vessel's USV_STATE on the fleet link")
+    state_rate_hz: float = param(2.0, "Hz", 0.2, 50.0,
+                                 "rate of this vessel's USV_STATE on the fleet link (2 Hz fits 12 signed vessels on "
+                                 "one 57.6 kbaud radio; see benchmarks/bench_link_budget.py)")
     telemetry_rate_hz: float = param(20.0, "Hz", 1.0, 50.0, "GLOBAL_POSITION_INT and ATTITUDE rate asked of the autopilot")
-    gcs_rate_hz: float = param(1.0, "Hz", 0.0, 10.0,
+    gcs_rate_hz: float = param(0.5, "Hz", 0.0, 10.0,
                                "rate of the vehicle's position, attitude and status relayed for the ground control "
                                "station (its heartbeats and STATUSTEXT always); 0 = off")
 
@@ -80,7 +82,7 @@ class OnboardConfig:
 def parse_onboard(data: Any, source: str) -> OnboardConfig:
     if not isinstance(data, Mapping):
         raise ConfigError(source, "", f"expected a mapping, got {type(data).__name__}")
-    allowed = ("vessel", "vehicle", "fleet", "setting", "params", "key_file")
+    allowed = ("vessel", "vehicle", "fleet", "setting", "params", "key_file", "geofence")
     for k in data:
         if k not in allowed:
             raise ConfigError(source, str(k), f"unknown key (allowed: {', '.join(allowed)})")
@@ -106,8 +108,24 @@ def parse_onboard(data: Any, source: str) -> OnboardConfig:
         if k not in ONBOARD_GROUPS:
             raise ConfigError(source, f"params.{k}", f"unknown parameter group (allowed: {', '.join(ONBOARD_GROUPS)})")
     g = {name: build_group(name, cls, raw.get(name), setting, source) for name, cls in ONBOARD_GROUPS.items()}
-    node = NodeConfig(vessel, g["vessel"], g["leader"], g["tracking"], g["node"], g["safety"])
+    node = NodeConfig(vessel, g["vessel"], g["leader"], g["tracking"], g["node"], g["safety"],
+                      parse_geofence(data.get("geofence"), source))
     return OnboardConfig(source, vessel, conns["vehicle"], conns["fleet"], setting, node, g["link"], key_file)
+
+
+def parse_geofence(raw: Any, source: str) -> tuple[tuple[float, float], ...] | None:
+    """A polygon of at least 3 [x_m, y_m] vertices in the fleet frame, or None."""
+    if raw is None:
+        return None
+    if not isinstance(raw, list) or len(raw) < 3:
+        raise ConfigError(source, "geofence", "expected a polygon: a list of at least 3 [x_m, y_m] vertices")
+    pts = []
+    for i, p in enumerate(raw):
+        if (not isinstance(p, (list, tuple)) or len(p) != 2
+                or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) for c in p)):
+            raise ConfigError(source, f"geofence[{i}]", f"expected [x_m, y_m] finite numbers, got {p!r}")
+        pts.append((float(p[0]), float(p[1])))
+    return tuple(pts)
 
 
 def load_onboard(path: str | Path) -> OnboardConfig:

@@ -143,11 +143,18 @@ class FleetInbox:
             self.to_vehicle.append(msg)
 
     def _on_state(self, msg: Any, now_s: float) -> None:
-        vs = decode_state(msg, self.max_vessels)
+        self.accept_state(decode_state(msg, self.max_vessels), msg.get_srcSystem(), now_s)
+
+    def accept_state(self, vs: VesselState | None, src_system: int, now_s: float) -> None:
+        """A decoded USV_STATE (None if it failed validation) from src_system.
+
+        A broadcast medium delivers the same packet to every vessel: a simulator decodes it
+        once and hands the result to each inbox here.
+        """
         if vs is None:
             self.rejected["USV_STATE: field out of range"] += 1
             return
-        if msg.get_srcSystem() != vs.vessel + 1:
+        if src_system != vs.vessel + 1:
             self.rejected["USV_STATE: system id does not match the vessel"] += 1
             return
         if vs.vessel == self.vessel:

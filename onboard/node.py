@@ -20,7 +20,7 @@ from typing import Mapping, Sequence
 from onboard.hull_safety import SafetyParams, limit_speed
 from onboard.tracking import ZERO_COMMAND, TrackCommand, TrackingParams, TrackingState, TrackTarget, track
 from onboard.virtual_leader import LeaderParams, LeaderState, leader_step
-from usv_common.geometry import finite
+from usv_common.geometry import finite, inside_polygon
 from usv_common.messages import Health, MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
 from usv_common.params import param
 from usv_common.vessel import VesselLimits
@@ -63,6 +63,7 @@ class NodeConfig:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     node: NodeParams = field(default_factory=NodeParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    geofence: tuple[tuple[float, float], ...] | None = None   # polygon, fleet frame (m); None = no fence
 
 
 @dataclass(frozen=True)
@@ -150,7 +151,10 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     hx, hy = fix.x_m, fix.y_m
     hvx = fix.speed_m_s * math.cos(fix.yaw_rad)
     hvy = fix.speed_m_s * math.sin(fix.yaw_rad)
-    active = bc_ok and shape is not None and mission == MissionState.RUNNING
+    if cfg.geofence is not None and not inside_polygon(fix.x_m, fix.y_m, cfg.geofence):
+        health |= Health.OUTSIDE_FENCE
+    active = (bc_ok and shape is not None and mission == MissionState.RUNNING
+              and not health & Health.OUTSIDE_FENCE)
     if not active or broadcast is None or shape is None:
         leader = LeaderState(hx, hy, hvx, hvy)
         msg = VesselState(now_s, cfg.vessel, slot_i, hx, hy, hvx, hvy, hx, hy, fix.yaw_rad, fix.speed_m_s,
@@ -167,11 +171,16 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     n_hulls: list[tuple[float, float]] = []
     n_motion: list[tuple[float, float, float, float]] = []
     stale_s = cfg.node.neighbour_stale_s
+    isfinite = math.isfinite
+    max_growth = cfg.node.neighbour_max_growth_m
     for nb, rx in zip(neighbours, neighbours_rx_s):
-        if nb.vessel == cfg.vessel or not finite(nb.hull_x_m, nb.hull_y_m):
+        # far away (even grown to its largest, NaN compares False): nothing to do this tick
+        if not (abs(nb.hull_x_m - hx) <= reach + max_growth and abs(nb.hull_y_m - hy) <= reach + max_growth):
+            continue
+        if nb.vessel == cfg.vessel or not (isfinite(nb.hull_x_m) and isfinite(nb.hull_y_m)):
             continue
         age = max(0.0, now_s - rx)
-        moving = finite(nb.yaw_rad, nb.speed_m_s)
+        moving = isfinite(nb.yaw_rad) and isfinite(nb.speed_m_s)
         nvx = nb.speed_m_s * math.cos(nb.yaw_rad) if moving else 0.0
         nvy = nb.speed_m_s * math.sin(nb.yaw_rad) if moving else 0.0
         if age <= stale_s:
@@ -192,7 +201,8 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
                 # keep a sliver of distance so the direction (toward or away) stays defined
                 k = min(growth, d - _MIN_SOURCE_DISTANCE_M) / d if d > _MIN_SOURCE_DISTANCE_M else 0.0
                 nx, ny = nx + dx * k, ny + dy * k
-        elif finite(nb.leader_x_m, nb.leader_y_m, nb.leader_vx_m_s, nb.leader_vy_m_s):
+        elif isfinite(nb.leader_x_m) and isfinite(nb.leader_y_m) and isfinite(nb.leader_vx_m_s) \
+                and isfinite(nb.leader_vy_m_s):
             n_leaders.append((nb.leader_x_m + nb.leader_vx_m_s * age, nb.leader_y_m + nb.leader_vy_m_s * age))
         n_hulls.append((nx, ny))
         n_motion.append((nx, ny, nvx, nvy))

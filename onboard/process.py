@@ -21,7 +21,7 @@ from onboard.vehicle import MODE_GUIDED, MODE_HOLD, MODE_NAMES, VehicleLink
 from usv_common.clock import Clock
 from usv_common.mavlink.codec import FleetCodec
 from usv_common.mavlink.fleet_link import FleetSocket
-from usv_common.messages import MissionState
+from usv_common.messages import Health, MissionState
 from usv_common.ratelimit import RateLimitedLog
 from usv_common.scheduler import RateLoop
 
@@ -74,6 +74,7 @@ class Onboard:
         self._next_rates_s = -math.inf
         self._last_mission: MissionState | None = None
         self.want_mode: int | None = None
+        self.state_health = 0
 
     # ------------------------------------------------------------ loop
     def run(self, duration_s: float | None = None, should_stop: Callable[[], bool] = lambda: False) -> None:
@@ -101,6 +102,9 @@ class Onboard:
         states, rx = self.inbox.neighbour_lists()
         self.state, out = node_step(self.state, self.cfg, now, dt, fix, self.inbox.broadcast,
                                     self.inbox.broadcast_rx_s, self.inbox.formations, states, rx)
+        if out.state_msg.health & Health.OUTSIDE_FENCE and not self.state_health & Health.OUTSIDE_FENCE:
+            log.error("vessel %d is outside the geofence: holding", self.cfg.vessel)
+        self.state_health = out.state_msg.health
         self._drive(now, out.active, out.command.speed_m_s, out.command.yaw_rate_rad_s)
         if now >= self._next_state_s:
             self._next_state_s = now + self.state_period_s
@@ -124,7 +128,7 @@ class Onboard:
         if mission != self._last_mission:
             log.info("mission state %s", "stale broadcast" if mission is None else mission.name)
             self._last_mission = mission
-        if self.counters.aborted:
+        if self.counters.aborted or self.state_health & Health.OUTSIDE_FENCE:
             want = MODE_HOLD
         elif mission == MissionState.RUNNING:
             want = MODE_GUIDED

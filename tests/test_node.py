@@ -141,3 +141,12 @@ def test_neighbour_is_never_forgotten():
     f = HullFix(600.0, 0.0, 0.0, 0.0, 1.5)
     _, out = node_step(MOVING, CFG, 600.0, 0.05, f, bc(t=600.0), 600.0, SHAPES, [nb], [0.0])
     assert out.command.speed_m_s == 0.0
+
+
+def test_outside_the_geofence_is_held_and_reported():
+    fence = ((-10.0, -10.0), (-10.0, 10.0), (10.0, 10.0), (10.0, -10.0))
+    cfg = NodeConfig(vessel=0, geofence=fence)
+    _, out = step(b=bc(), cfg=cfg, f=HullFix(0.0, 20.0, 0.0, 0.0, 0.0))
+    assert out.command.speed_m_s == 0.0 and not out.active and out.state_msg.health & Health.OUTSIDE_FENCE
+    _, out = step(b=bc(), cfg=cfg, f=HullFix(0.0, 0.0, 0.0, 0.0, 0.0))
+    assert out.active and not out.state_msg.health & Health.OUTSIDE_FENCE

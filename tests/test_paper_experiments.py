@@ -94,3 +94,14 @@ def test_noise_is_deterministic_with_the_seed(tmp_path):
     p.write_text(text.replace("duration_s: 200", "duration_s: 20"))
     sc = load_scenario(p)
     assert np.array_equal(simulate(sc, 1).hull_xy, simulate(sc, 1).hull_xy)
+
+
+def test_geofence_holds_the_vessels_that_leave_it(tmp_path):
+    text = (SC / "three_line.yaml").read_text().replace("duration_s: 200", "duration_s: 120")
+    text += "geofence: [[-60, -60], [-60, 60], [60, 60], [60, -60]]\n"
+    p = tmp_path / "fenced.yaml"
+    p.write_text(text)
+    rec = simulate(load_scenario(p))
+    # every vessel crosses x = 60 m at some point and is then held: it stops within its braking distance
+    assert np.nanmax(rec.hull_xy[:, :, 0]) < 60.0 + 4.0
+    assert np.all(rec.cmd[-1, :, 0] == 0.0)

@@ -32,10 +32,11 @@ def compressed(tmp_path: Path, name: str, replace: dict[str, str]) -> Path:
 
 def check_against_lockstep(path: Path, m: dict) -> None:
     ls = compute_metrics(simulate(load_scenario(path)))
-    assert m["time_to_form_s"] is not None and abs(m["time_to_form_s"] - ls["time_to_form_s"]) <= 15.0
-    assert abs(m["formation_error_m"]["max"] - ls["formation_error_m"]["max"]) <= 0.1
+    why = f"SITL {m} vs lockstep {ls}"
+    assert m["time_to_form_s"] is not None and abs(m["time_to_form_s"] - ls["time_to_form_s"]) <= 15.0, why
+    assert abs(m["formation_error_m"]["max"] - ls["formation_error_m"]["max"]) <= 0.1, why
     np.testing.assert_allclose(sorted(m["final_distances_m"].values()), sorted(ls["final_distances_m"].values()),
-                               atol=0.1)
+                               atol=0.1, err_msg=why)
 
 
 def test_three_line_over_mavlink(tmp_path):
@@ -56,9 +57,9 @@ def test_shape_change_over_mavlink(tmp_path):
     code, m, pids = run_sitl(path, tmp_path / "run", speedup=5.0)
     assert_no_orphans(pids)
     assert code == 0 and m is not None
-    assert m["min_separation_m"] >= 2.5
-    assert m["formation_error_m"]["max"] is not None and m["formation_error_m"]["max"] <= 0.2
-    assert len(m["settle_times_s"]) == 2 and all(s is not None and s <= 60 for s in m["settle_times_s"])
+    assert m["min_separation_m"] >= 2.5, m
+    assert m["formation_error_m"]["max"] is not None and m["formation_error_m"]["max"] <= 0.2, m
+    assert len(m["settle_times_s"]) == 2 and all(s is not None and s <= 60 for s in m["settle_times_s"]), m
     check_against_lockstep(path, m)
 
 

@@ -35,6 +35,7 @@ class Health(IntEnum):
     BAD_INPUT = 4          # a non-finite or out-of-range input was rejected this tick
     NO_SHAPE = 8           # the shape of the broadcast's version is not known yet
     SATURATED = 16         # the command hit a vessel limit
+    OUTSIDE_FENCE = 32     # the hull is outside the mission's geofence: held
 
 
 @dataclass(frozen=True)
