@@ -427,12 +427,22 @@ def cmd_operator(args: argparse.Namespace) -> int:
 
 def status_rows(status: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per vessel from a status answer."""
+    import dataclasses
     from usv_common.mavlink.codec import ShapeAssembler
     asm = ShapeAssembler()
     ann = None
     for m in status.get("shape_chunks", []):
         ann = asm.add(m) or ann
-    vessels, links = status["vessels"], status["links"]
+    links = status["links"]
+    # bring every vessel's last state to the same instant (states arrive at their own times)
+    vessels = {}
+    for v, s in status["vessels"].items():
+        age = links.get(v, {}).get("state_age_s", 0.0)
+        if s is not None and math.isfinite(age) and 0.0 < age < 5.0 and math.isfinite(s.yaw_rad):
+            dx, dy = s.speed_m_s * math.cos(s.yaw_rad) * age, s.speed_m_s * math.sin(s.yaw_rad) * age
+            s = dataclasses.replace(s, hull_x_m=s.hull_x_m + dx, hull_y_m=s.hull_y_m + dy,
+                                    target_x_m=s.target_x_m + dx, target_y_m=s.target_y_m + dy)
+        vessels[v] = s
     scale = status.get("mission", {}).get("scale", 1.0)
     rows = []
     for v in sorted(set(vessels) | set(links)):

@@ -146,7 +146,7 @@ def send_command(port: int, command: int, param1: float = 0.0, param2: float = 0
                                          "phase": m.phase, "mission": m.mission, "vessels": m.vessels,
                                          "shape": _text(m.shape)}
                 elif kind == "USV_VESSEL_LINK":
-                    status["links"][m.vessel] = {"age_s": m.age_s, "lost": bool(m.lost),
+                    status["links"][m.vessel] = {"age_s": m.age_s, "state_age_s": m.state_age_s, "lost": bool(m.lost),
                                                  "mode": None if m.mode == 255 else m.mode, "armed": bool(m.armed)}
                 elif kind == "USV_STATE":
                     vs = decode_state(m)

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from groundstation.dwa import DwaState
+from groundstation.dwa import DwaInputError, DwaState
 from groundstation.navigator import NavState, nav_init, nav_step
 from groundstation.reference import GoalPath, ReferenceState
 from usv_common.geometry import clamp, wrap_pi
@@ -74,8 +74,13 @@ def goal_step(g: GoalState, ref: ReferenceState, cfg: "GsConfig", shape: Shape, 
             obs[:, 1] += obs[:, 4] * t_s
         state = DwaState(ref.x_m, ref.y_m, ref.heading_rad, g.speed_m_s, g.yaw_rate_rad_s)
         r_rim, v_rim = rim(cfg, shape, scale)
-        nav, out = nav_step(nav, state, cfg.path.goal_xy, obs, body_radius_m(cfg, shape, scale), r_rim, v_rim, p, t_s)
-        cmd_v, cmd_w, status, reason = out.speed_m_s, out.yaw_rate_rad_s, out.status, out.reason
+        try:
+            nav, out = nav_step(nav, state, cfg.path.goal_xy, obs, body_radius_m(cfg, shape, scale), r_rim, v_rim,
+                                p, t_s)
+            cmd_v, cmd_w, status, reason = out.speed_m_s, out.yaw_rate_rad_s, out.status, out.reason
+        except DwaInputError as exc:
+            # a state the planner cannot plan on (non-finite): the safe output is to stop
+            cmd_v, cmd_w, status, reason = 0.0, 0.0, "error", str(exc)
         next_plan = max(next_plan + p.plan_period_s, t_s + 0.5 * p.plan_period_s)
     # the unicycle follows the command within the window's accelerations (eq. 17)
     v0, w0 = g.speed_m_s, g.yaw_rate_rad_s

@@ -57,6 +57,7 @@ class VesselLink:
     last_rx_s: float = -math.inf
     state: VesselState | None = None
     state_raw: bytes = b""
+    state_rx_s: float = -math.inf
     acked_version: int = -1
     lost: bool = False
     mode: int | None = None
@@ -104,6 +105,7 @@ class GroundStation:
         self._next_status = -math.inf
         self._done_at: float | None = None
         self._t_start: float | None = None
+        self._next_heartbeat = -math.inf
         self.checkpoint = checkpoint
         self.control = control
         self.gcs = gcs
@@ -157,6 +159,7 @@ class GroundStation:
                               vs.hull_y_m)
                 vl.state = vs
                 vl.state_raw = raw
+                vl.state_rx_s = now
                 if vs.shape_version != self.gs.shape_version or vs.health & Health.NO_SHAPE:
                     # e.g. a restarted onboard process: announce again until it acknowledges
                     if vl.acked_version >= self.gs.shape_version:
@@ -233,6 +236,10 @@ class GroundStation:
                 v.lost = True
                 log.warning("vessel %d lost (nothing heard for %.1f s)", v.vessel, now - v.last_rx_s)
         self._announce(now)
+        if now >= self._next_heartbeat:
+            # the ground station's own heartbeat (MAV_TYPE_GCS), so vessels and tools see it alive
+            self._next_heartbeat = now + 1.0
+            self._send_all(self.codec.pack(self.codec.mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)))
         dt = self.loop.period_s
         if self.phase == "waiting":
             if self._positions() is not None and self.all_acked():
@@ -375,8 +382,10 @@ class GroundStation:
                 self.gs.shape_name.encode("ascii", "replace")[:16])))
             for v in self.vessels.values():
                 age = now - v.last_rx_s if math.isfinite(v.last_rx_s) else 1e9
+                state_age = now - v.state_rx_s if math.isfinite(v.state_rx_s) else 1e9
                 packets.append(self.codec.pack(mod.MAVLink_usv_vessel_link_message(
-                    min(age, 1e9), v.vessel, int(v.lost), 255 if v.mode is None else v.mode, int(v.armed))))
+                    min(age, 1e9), min(state_age, 1e9), v.vessel, int(v.lost), 255 if v.mode is None else v.mode,
+                    int(v.armed))))
                 if v.state_raw:
                     packets.append(v.state_raw)
             packets += [self.codec.pack(x) for x in self.codec.shape(current(self.gs))]

@@ -99,7 +99,19 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
         rows = states[v]
         if not rows:
             raise ValueError(f"{path}: no USV_STATE of vessel {v}")
-        tv = np.array([to_sim(w) for w, _ in rows])
+        # place each state at the time the vessel measured it: its own clock plus an offset, the
+        # smallest-latency (5th percentile) difference to when the ground station received it, so the
+        # ground station's receive jitter does not show up as formation error
+        rx = np.array([to_sim(w) for w, _ in rows])
+        own = np.array([m.time_usec * 1e-6 for _, m in rows])
+        sessions = np.split(np.arange(len(rows)), np.flatnonzero(np.diff(own) < 0.0) + 1)  # process restarts
+        tv = rx.copy()
+        for seg in sessions:
+            if len(seg) >= 5:
+                tv[seg] = own[seg] + np.percentile(rx[seg] - own[seg], 5)
+        order = np.argsort(tv, kind="stable")
+        rows = [rows[k] for k in order]
+        tv = tv[order]
         vals = np.array([(m.hull_x, m.hull_y, m.leader_x, m.leader_y, m.target_x, m.target_y, m.yaw,
                           m.cmd_speed, m.cmd_yaw_rate, m.health) for _, m in rows], dtype=float)
         h = hold(tv, vals)

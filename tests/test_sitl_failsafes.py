@@ -123,6 +123,8 @@ def test_onboard_killed_then_restarted(tmp_path):
             t.close()
         run.fleet.stop_all()
     assert_no_orphans(run.fleet.pids())
+    log = (run.run_dir / "groundstation.log").read_text()
+    assert f"vessel {victim} lost" in log and f"vessel {victim} found again" in log
     m = run.metrics()
     assert m is not None and m["min_separation_m"] >= 2.5
     # rejoined: at the end every pair is back within 0.2 m of its design distance

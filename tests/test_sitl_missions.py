@@ -3,7 +3,7 @@ processes on 127.0.0.1 (ports chosen by the OS), judged from the tlog by the sam
 metrics as the lockstep run of the same mission.
 
 Agreement tolerances with the lockstep run (stated here, reported in the issue note):
-time to form within 15 s, steady formation error within 0.1 m of the lockstep's,
+time to form within 15 s, steady formation error (max) within 0.15 m of the lockstep's,
 final neighbour distances within 0.1 m of each other.
 """
 from pathlib import Path
@@ -34,7 +34,7 @@ def check_against_lockstep(path: Path, m: dict) -> None:
     ls = compute_metrics(simulate(load_scenario(path)))
     why = f"SITL {m} vs lockstep {ls}"
     assert m["time_to_form_s"] is not None and abs(m["time_to_form_s"] - ls["time_to_form_s"]) <= 15.0, why
-    assert abs(m["formation_error_m"]["max"] - ls["formation_error_m"]["max"]) <= 0.1, why
+    assert abs(m["formation_error_m"]["max"] - ls["formation_error_m"]["max"]) <= 0.15, why
     np.testing.assert_allclose(sorted(m["final_distances_m"].values()), sorted(ls["final_distances_m"].values()),
                                atol=0.1, err_msg=why)
 

@@ -89,6 +89,7 @@
     <message id="40113" name="USV_VESSEL_LINK">
       <description>One vessel's link as the ground station sees it, sent with each status answer.</description>
       <field type="float" name="age_s" units="s">Time since anything was heard from the vessel.</field>
+      <field type="float" name="state_age_s" units="s">Age of the vessel's last USV_STATE (sent with this answer).</field>
       <field type="uint8_t" name="vessel">Vessel index.</field>
       <field type="uint8_t" name="lost">1 if marked lost.</field>
       <field type="uint8_t" name="mode">The vehicle's mode (custom_mode of its heartbeat), 255 unknown.</field>
