@@ -430,16 +430,20 @@ class GroundStation:
         log.warning("resuming the mission at t = %.1f s from (%.1f, %.1f)", self._resume_mt, doc["x_m"], doc["y_m"])
 
     def status_line(self, now: float) -> str:
+        """A live status: a header line, then one line per vessel."""
         mt = now - self.mission_t0 if self.mission_t0 is not None else 0.0
-        parts = [f"{self.phase} t={mt:6.1f}s"]
+        lines = [f"{self.phase} t={mt:6.1f}s mission {self.gs.mission.name.lower()} shape {self.gs.shape_name} "
+                 f"scale {self.gs.scale:.2f} reference ({self.gs.ref.x_m:.1f}, {self.gs.ref.y_m:.1f})"]
         for v in self.vessels.values():
             s = v.state
             if s is None:
-                parts.append(f"v{v.vessel}: --")
-            else:
-                parts.append(f"v{v.vessel}: ({s.hull_x_m:6.1f},{s.hull_y_m:6.1f}) {s.speed_m_s:4.2f}m/s"
-                             f"{' LOST' if v.lost else ''}")
-        return " | ".join(parts)
+                lines.append(f"  vessel {v.vessel} (sysid {v.vessel + 1}): not heard")
+                continue
+            track = math.hypot(s.hull_x_m - s.target_x_m, s.hull_y_m - s.target_y_m)
+            lines.append(f"  vessel {v.vessel} (sysid {v.vessel + 1}) slot {s.slot}: ({s.hull_x_m:7.1f}, "
+                         f"{s.hull_y_m:7.1f}) m {s.speed_m_s:4.2f} m/s track {track:5.2f} m"
+                         f"{' LOST' if v.lost else ''}{' OUTSIDE FENCE' if s.health & Health.OUTSIDE_FENCE else ''}")
+        return "\n".join(lines)
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> str:
         while not should_stop():

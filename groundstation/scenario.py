@@ -15,7 +15,6 @@ from pathlib import Path as FsPath
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from groundstation.dwa import DwaParams
 from groundstation.reference import CirclePath, GoalPath, LinePath, Path, ReferenceParams, WaypointPath
@@ -29,7 +28,7 @@ from onboard.virtual_leader import LeaderParams
 from sim_vehicle.hull import HullParams
 from usv_common.errors import ConfigError, FormationError
 from usv_common.geo import Origin
-from usv_common.params import build
+from usv_common.params import build, read_yaml
 from usv_common.vessel import VesselLimits
 from usv_common.virtual_structure import Shape, check_scale, check_shape
 
@@ -419,15 +418,4 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
 
 def load_scenario(path: str | FsPath, setting: str | None = None) -> Scenario:
     """Read and validate a scenario file."""
-    source = str(path)
-    try:
-        text = FsPath(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(source, "", f"cannot read the file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise ConfigError(source, "", f"YAML syntax error{where}: {getattr(exc, 'problem', exc)}") from None
-    return parse_scenario(data, source, setting)
+    return parse_scenario(read_yaml(path), str(path), setting)

@@ -16,14 +16,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
 
 from onboard.hull_safety import SafetyParams
 from onboard.node import NodeConfig, NodeParams
 from onboard.tracking import TrackingParams
 from onboard.virtual_leader import LeaderParams
 from usv_common.errors import ConfigError
-from usv_common.params import build, param
+from usv_common.params import build, param, read_yaml
 from usv_common.vessel import VesselLimits
 
 SETTINGS = ("default", "paper")
@@ -129,19 +128,5 @@ def parse_geofence(raw: Any, source: str) -> tuple[tuple[float, float], ...] | N
 
 
 def load_onboard(path: str | Path) -> OnboardConfig:
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(source, "", f"cannot read the file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise ConfigError(source, "", f"YAML syntax error{where}: {getattr(exc, 'problem', exc)}") from None
-    return parse_onboard(data, source)
+    return parse_onboard(read_yaml(path), str(path))
 
-
-def _finite(x: float) -> bool:
-    return math.isfinite(x)

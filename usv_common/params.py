@@ -118,6 +118,24 @@ def build(cls: type[T], mapping: Mapping[str, Any] | None, source: str = "<defau
     return obj
 
 
+def read_yaml(path: Any) -> Any:
+    """The data of a YAML file; ConfigError naming the file (and line) if unreadable or malformed."""
+    import yaml
+    from pathlib import Path
+
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(source, "", f"cannot read the file: {exc.strerror}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ConfigError(source, "", f"YAML syntax error{where}: {getattr(exc, 'problem', exc)}") from None
+
+
 def describe(cls: type) -> list[tuple[str, str, str, str, str]]:
     """Rows (name, unit, range, default, meaning) for documentation and --help."""
     rows = []
