@@ -8,6 +8,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 from typing import Any, Callable, Sequence
 
@@ -647,9 +648,14 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     parser.add_argument("-q", "--quiet", action="store_true", help="only warnings and the result")
+    # the same two options after the subcommand too (usv-gs run -v ...)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more log output")
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="only warnings and the result")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, add_args, handler in COMMANDS:
-        sp = sub.add_parser(name, help=HELP[name], description=HELP[name],
+        sp = sub.add_parser(name, help=HELP[name], description=HELP[name], parents=[common],
                             formatter_class=argparse.ArgumentDefaultsHelpFormatter)
         add_args(sp)
         sp.set_defaults(handler=handler)
@@ -669,6 +675,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(args.handler(args))
+    except BrokenPipeError:
+        # the reader went away (usv-gs ... | head): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except ConfigError as exc:
         print(f"usv-gs: config refused: {exc}", file=sys.stderr)
         return EXIT_USAGE
