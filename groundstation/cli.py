@@ -305,23 +305,37 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK if result == "completed" else EXIT_FAIL
 
 
-def cmd_metrics(args: argparse.Namespace) -> int:
+def _recorded(tlog: Any, scenario_arg: str | None, setting: str | None, what: str) -> Any:
+    """(scenario, record) of a tlog, its scenario beside it unless given; or an exit code."""
     from pathlib import Path
 
     from groundstation.scenario import load_scenario
-    from groundstation.tlog_metrics import metrics_from_tlog
+    from groundstation.tlog_metrics import record_from_tlog
 
-    tlog = Path(args.tlog)
-    scenario = Path(args.scenario) if args.scenario else tlog.parent / "scenario.yaml"
+    scenario = Path(scenario_arg) if scenario_arg else Path(tlog).parent / "scenario.yaml"
     if not scenario.exists():
-        print(f"usv-gs metrics: no scenario beside {tlog}; give it with --scenario", file=sys.stderr)
+        print(f"usv-gs {what}: no scenario beside {tlog}; give it with --scenario", file=sys.stderr)
         return EXIT_USAGE
-    sc = load_scenario(scenario, args.setting)
+    sc = load_scenario(scenario, setting)
     try:
-        m = metrics_from_tlog(tlog, sc)
+        return sc, record_from_tlog(tlog, sc)
     except (OSError, ValueError) as exc:
-        print(f"usv-gs metrics: {exc}", file=sys.stderr)
+        print(f"usv-gs {what}: {exc}", file=sys.stderr)
         return EXIT_FAIL
+
+
+def cmd_metrics(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from groundstation.metrics import compute_metrics
+
+    got = _recorded(Path(args.tlog), args.scenario, args.setting, "metrics")
+    if isinstance(got, int):
+        return got
+    sc, rec = got
+    m = compute_metrics(rec)
+    m["source"] = str(args.tlog)
+    m["sample_rate_hz"] = sc.params.link.state_rate_hz
     for line in summary_lines(m):
         print(line)
     if args.json:
@@ -578,21 +592,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from groundstation.lockstep import simulate
     from groundstation.plots import plot_run
     from groundstation.scenario import load_scenario
-    from groundstation.tlog_metrics import record_from_tlog
 
     run = Path(args.run)
     if run.suffix == ".tlog" or run.is_dir():
-        tlog = run / "mission.tlog" if run.is_dir() else run
-        scenario = Path(args.scenario) if args.scenario else tlog.parent / "scenario.yaml"
-        if not scenario.exists():
-            print(f"usv-gs plot: no scenario beside {tlog}; give it with --scenario", file=sys.stderr)
-            return EXIT_USAGE
-        sc = load_scenario(scenario, args.setting)
-        try:
-            rec = record_from_tlog(tlog, sc)
-        except (OSError, ValueError) as exc:
-            print(f"usv-gs plot: {exc}", file=sys.stderr)
-            return EXIT_FAIL
+        got = _recorded(run / "mission.tlog" if run.is_dir() else run, args.scenario, args.setting, "plot")
+        if isinstance(got, int):
+            return got
+        sc, rec = got
     else:
         sc = load_scenario(run, args.setting)   # a scenario: run it in the lockstep simulator first
         rec = simulate(sc, args.seed)
