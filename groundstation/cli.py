@@ -327,15 +327,13 @@ def _recorded(tlog: Any, scenario_arg: str | None, setting: str | None, what: st
 def cmd_metrics(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from groundstation.metrics import compute_metrics
+    from groundstation.tlog_metrics import metrics_of_record
 
     got = _recorded(Path(args.tlog), args.scenario, args.setting, "metrics")
     if isinstance(got, int):
         return got
     sc, rec = got
-    m = compute_metrics(rec)
-    m["source"] = str(args.tlog)
-    m["sample_rate_hz"] = sc.params.link.state_rate_hz
+    m = metrics_of_record(rec, sc, args.tlog)
     for line in summary_lines(m):
         print(line)
     if args.json:
@@ -424,18 +422,26 @@ def _command_of(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     return {"hold": c.CMD_HOLD, "resume": c.CMD_RESUME, "abort": c.CMD_ABORT}[name], {}
 
 
-def cmd_operator(args: argparse.Namespace) -> int:
+def _ask(args: argparse.Namespace, cmd: int, **kw: Any) -> Any:
+    """(ground station, reply) for one command, or the exit code of why there is none."""
     from groundstation import control as c
-    cmd, kw = _command_of(args)
     try:
         gs = c.find(args.gs)
-        reply = c.send_command(int(gs["port"]), cmd, timeout_s=args.timeout, **kw)
+        return gs, c.send_command(int(gs["port"]), cmd, timeout_s=args.timeout, **kw)
     except c.Ambiguous as exc:
         print(f"usv-gs {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except c.NoGroundStation as exc:
         print(f"usv-gs {args.command}: {exc}", file=sys.stderr)
         return EXIT_NO_GS
+
+
+def cmd_operator(args: argparse.Namespace) -> int:
+    cmd, kw = _command_of(args)
+    got = _ask(args, cmd, **kw)
+    if isinstance(got, int):
+        return got
+    gs, reply = got
     print(f"{gs['name']}: {'accepted' if reply.ok else 'refused'}: {reply.text}")
     return EXIT_OK if reply.ok else EXIT_FAIL
 
@@ -489,15 +495,10 @@ def cmd_status(args: argparse.Namespace) -> int:
     from groundstation import control as c
     from onboard.vehicle import MODE_NAMES
     while True:
-        try:
-            gs = c.find(args.gs)
-            reply = c.send_command(int(gs["port"]), c.CMD_STATUS, timeout_s=args.timeout)
-        except c.Ambiguous as exc:
-            print(f"usv-gs status: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        except c.NoGroundStation as exc:
-            print(f"usv-gs status: {exc}", file=sys.stderr)
-            return EXIT_NO_GS
+        got = _ask(args, c.CMD_STATUS)
+        if isinstance(got, int):
+            return got
+        gs, reply = got
         st = reply.status or {}
         rows = status_rows(st)
         mission = st.get("mission", {})

@@ -39,7 +39,8 @@ def registry_dir() -> Path:
     return Path(base) / "usv-gs" if base else Path(tempfile.gettempdir()) / f"usv-gs-{os.getuid()}"
 
 
-def _alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Is a process with this pid running (or at least present)?"""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -77,7 +78,7 @@ def running() -> list[dict[str, Any]]:
             doc = json.loads(f.read_text())
         except (OSError, ValueError):
             continue
-        if _alive(int(doc.get("pid", -1))):
+        if pid_alive(int(doc.get("pid", -1))):
             out.append(doc)
         else:
             unregister(f)

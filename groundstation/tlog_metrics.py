@@ -162,7 +162,11 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
 
 def metrics_from_tlog(path: str | Path, sc: Scenario) -> dict[str, Any]:
     """compute_metrics of the rebuilt record, plus where it came from."""
-    rec = record_from_tlog(path, sc)
+    return metrics_of_record(record_from_tlog(path, sc), sc, path)
+
+
+def metrics_of_record(rec: RunRecord, sc: Scenario, path: str | Path) -> dict[str, Any]:
+    """compute_metrics of a record rebuilt from the tlog at path, plus where it came from."""
     m = compute_metrics(rec)
     m["source"] = str(path)
     m["sample_rate_hz"] = sc.params.link.state_rate_hz

@@ -1,20 +1,16 @@
 """Helpers for SITL tests: run the real processes on 127.0.0.1 and check none is left behind."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
+from groundstation.control import pid_alive as control_pid_alive
 from groundstation.sitl import launch
 
 
 def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+    if not control_pid_alive(pid):
         return False
-    except PermissionError:
-        return True
     # a zombie is dead for our purposes (reaped by its parent soon)
     try:
         with open(f"/proc/{pid}/stat") as fh:
