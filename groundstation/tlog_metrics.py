@@ -24,7 +24,7 @@ from groundstation.scenario import Scenario
 from onboard.inbox import GS_SYSID
 from usv_common.mavlink.codec import ShapeAssembler
 from usv_common.mavlink.tlog import read_tlog
-from usv_common.messages import Health, MissionState
+from usv_common.messages import Health, MissionState, ShapeAnnouncement
 
 SCALE_RATE_EPS = 1e-6
 
@@ -35,6 +35,8 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
     struct_rows: list[tuple[float, float, int, int, float, float, float, float]] = []
     states: list[list[tuple[float, Any]]] = [[] for _ in range(n)]
     asm = ShapeAssembler(max(n, 1))
+    # every version ever completed: the assembler itself keeps only a vessel's few latest
+    formations: dict[int, ShapeAnnouncement] = {}
     for wall, m in read_tlog(path):
         kind = m.get_type()  # type: ignore[attr-defined]
         src = m.get_srcSystem()  # type: ignore[attr-defined]
@@ -42,7 +44,9 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
             struct_rows.append((wall, m.time_usec * 1e-6, m.mission, m.shape_version, m.x, m.y, m.scale,  # type: ignore[attr-defined]
                                 m.scale_rate))  # type: ignore[attr-defined]
         elif kind == "USV_SHAPE" and src == GS_SYSID:
-            asm.add(m)
+            ann = asm.add(m)
+            if ann is not None:
+                formations[ann.version] = ann
         elif kind == "USV_STATE" and 1 <= src <= n and m.vessel == src - 1:  # type: ignore[attr-defined]
             states[src - 1].append((wall, m))
     if not struct_rows:
@@ -150,7 +154,6 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
         d = np.hypot(ref[:, 0] - goal[0], ref[:, 1] - goal[1])
         hit = np.flatnonzero(d <= tol + 1e-6)
         reached = float(grid[hit[0]]) if hit.size else None
-    formations = dict(asm.done)
     missing = sorted(set(np.unique(version)) - set(formations))
     if missing:
         raise ValueError(f"{path}: formation versions {missing} not in the log")
