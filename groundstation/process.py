@@ -46,6 +46,24 @@ ANNOUNCE_PERIOD_S = 0.5
 LINK_LOST_S = 3.0
 STATUS_PERIOD_S = 1.0
 CHECKPOINT_PERIOD_S = 1.0
+VERSION_MAX = 65535            # USV_SHAPE.version is a uint16
+VERSION_RESUME_GAP = 64        # more than the shape changes between two checkpoints (1 s apart)
+VERSION_HEADROOM = 4096        # shape changes a run may still make after its first version
+
+
+def starting_version(random_draw: int, checkpoint_version: int | None) -> int:
+    """The formation version a ground station starts counting from.
+
+    Fresh: a random draw, so a restarted ground station's versions cannot be
+    taken for the old one's.  Resumed (--resume, with the checkpoint's version):
+    a gap beyond it, so vessels still holding the old versions see new ones.
+    Near the top of the uint16 range it starts low again; the vessels' assembler
+    keeps the most recently completed versions, so they take those too.
+    """
+    if checkpoint_version is None:
+        return random_draw
+    v = checkpoint_version + VERSION_RESUME_GAP
+    return v if v <= VERSION_MAX - VERSION_HEADROOM else random_draw % VERSION_RESUME_GAP
 
 
 @dataclass
@@ -172,8 +190,9 @@ class GroundStation:
                 vl.mode = None if msg.custom_mode == 255 else int(msg.custom_mode)
                 vl.armed = bool(msg.base_mode & 128)
             elif kind == "USV_SHAPE_ACK":
-                if msg.vessel == src:
-                    vl.acked_version = max(vl.acked_version, int(msg.version))
+                # only the version in force counts: versions are not ordered across restarts
+                if msg.vessel == src and int(msg.version) == self.gs.shape_version:
+                    vl.acked_version = int(msg.version)
 
     def _send_all_forward(self, raw: bytes, src: int) -> None:
         for v in self.vessels.values():
@@ -411,7 +430,8 @@ class GroundStation:
         r = self.gs.ref
         doc = {"mission_time_s": mt, "x_m": r.x_m, "y_m": r.y_m, "heading_rad": r.heading_rad,
                "waypoint": r.waypoint, "path_length_m": r.path_length_m, "shape": self.gs.shape_name,
-               "scale": self.gs.scale_target, "schedule_left": len(self.pending)}
+               "scale": self.gs.scale_target, "schedule_left": len(self.pending),
+               "shape_version": self.gs.shape_version}
         tmp = self.checkpoint.with_suffix(".tmp")
         tmp.write_text(json.dumps(doc))
         os.replace(tmp, self.checkpoint)
@@ -421,9 +441,15 @@ class GroundStation:
             log.info("no checkpoint to resume from: starting the mission afresh")
             return
         doc = json.loads(self.checkpoint.read_text())
+        # at speedup 1 the vessels see no clock reset: the versions must go on from the old ones
+        old = doc.get("shape_version")
+        version = starting_version(self.gs.shape_version, int(old) if isinstance(old, int) else None)
+        if not isinstance(old, int):
+            log.warning("checkpoint without a formation version: vessels may ignore the new formation until "
+                        "they see the ground station restart")
         self.gs = gs_resume(self.cfg, doc["shape"], float(doc["scale"]), float(doc["x_m"]), float(doc["y_m"]),
                             float(doc["heading_rad"]), int(doc["waypoint"]), float(doc["path_length_m"]),
-                            self.gs.shape_version)
+                            version)
         self._resume_mt = float(doc["mission_time_s"])
         left = int(doc["schedule_left"])
         self.pending = self.pending[len(self.pending) - left:] if left else []

@@ -64,3 +64,91 @@ def test_tlog_metrics_keep_every_formation_version(tmp_path, sessions):
     every = {v for s in sessions for v in s}
     assert set(rec.formations) == every
     assert set(int(v) for v in rec.shape_version) <= every
+
+
+# ---------------------------------------------------------------- item 4: --resume at speedup 1
+class _StillClock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.t += max(0.0, seconds)
+
+
+def _station(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, random_version: int, resume: bool):
+    from groundstation import process
+    from usv_common.mavlink.fleet_link import FleetSocket
+
+    monkeypatch.setattr(process.secrets, "randbelow", lambda n: random_version)
+    sc = load_scenario(SC / "shape_change.yaml")
+    fleet = FleetSocket("udpin:127.0.0.1:0")
+    gs = process.GroundStation(sc, fleet, _StillClock(), sc.origin, None, checkpoint=tmp_path / "checkpoint.json",
+                               resume=resume)
+    return gs, fleet
+
+
+def _announcements(gs) -> list[bytes]:
+    from groundstation.station import current
+    o = gs.origin
+    return [gs.codec.pack(gs.codec.origin(o.lat_deg, o.lon_deg, o.alt_m))] + [
+        gs.codec.pack(m) for m in gs.codec.shape(current(gs.gs))]
+
+
+def _acked_versions(inbox, packets: list[bytes], now_s: float) -> set[int]:
+    mod = dialect.load()
+    rx = FleetCodec(1, 191, mod)
+    inbox.outbox.clear()
+    for p in packets:
+        for m in rx.parse(p):
+            inbox.handle(m, now_s)
+    acks = set()
+    for p in inbox.outbox:
+        acks |= {int(m.version) for m in rx.parse(p) if m.get_type() == "USV_SHAPE_ACK"}
+    return acks
+
+
+def test_a_resumed_ground_station_is_acknowledged_by_the_vessels(tmp_path, monkeypatch):
+    from groundstation.station import request_shape
+    from onboard.inbox import FleetInbox
+
+    # the first ground station: versions 57438..57441 (three shape changes), acknowledged, checkpointed
+    old, f1 = _station(tmp_path, monkeypatch, 57438, resume=False)
+    f1.close()
+    inbox = FleetInbox(0, FleetCodec(1, 191))
+    assert _acked_versions(inbox, _announcements(old), 1.0) == {57438}
+    for k, shape in enumerate(("line", "triangle", "line")):
+        old.gs = request_shape(old.gs, old.cfg, shape, [(0.0, -8.0), (0.0, 0.0), (0.0, 8.0)])
+        assert _acked_versions(inbox, _announcements(old), 2.0 + k) == {57439 + k}
+    old._save_checkpoint(30.0)
+    # restarted with --resume at speedup 1 (the clock did not go back); the random draw is lower
+    new, f2 = _station(tmp_path, monkeypatch, 28488, resume=True)
+    f2.close()
+    assert new._resume_mt == 30.0
+    v = new.gs.shape_version
+    assert _acked_versions(inbox, _announcements(new), 10.0) == {v}
+    assert v in inbox.formations
+
+
+def test_the_assembler_takes_a_new_version_lower_than_the_ones_it_holds():
+    # e.g. the uint16 formation version wrapped, or a fresh ground station drew a lower start
+    gs = FleetCodec(GS_SYSID, 190)
+    asm = ShapeAssembler(3)
+    for v in (65532, 65533, 65534, 65535, 3):
+        for m in gs.shape(ShapeAnnouncement(v, Shape("line", LINE), (0, 1, 2))):
+            asm.add(m)
+    assert 3 in asm.done and len(asm.done) == 4
+
+
+@pytest.mark.parametrize("draw, checkpoint, want", [
+    (28488, None, 28488),              # fresh: the random draw
+    (28488, 57441, 57441 + 64),        # resumed: beyond the old versions, whatever the draw
+    (28488, 0, 64),
+    (28488, 65000, 28488 % 64),        # no room left below 65535: low again (the assembler takes it)
+])
+def test_starting_version(draw, checkpoint, want):
+    from groundstation.process import VERSION_MAX, starting_version
+    v = starting_version(draw, checkpoint)
+    assert v == want and 0 <= v <= VERSION_MAX

@@ -164,9 +164,10 @@ class ShapeAssembler:
         name = m.name if isinstance(m.name, str) else bytes(m.name).decode("ascii", "replace")
         ann = ShapeAnnouncement(m.version, Shape(name.rstrip("\x00"), tuple(slots)), tuple(assignment))
         self.done[m.version] = ann
-        # keep only the recent versions
-        for v in sorted(self.done)[:-4]:
-            del self.done[v]
+        # keep only the 4 most recently completed versions (not the highest: a restarted ground station's
+        # versions may be lower; the broadcast says which one is in force)
+        while len(self.done) > 4:
+            del self.done[next(iter(self.done))]
         return ann
 
 
