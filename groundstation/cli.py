@@ -252,6 +252,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"usv-gs run: cannot open the fleet link {args.fleet}: {exc}", file=sys.stderr)
         return EXIT_FAIL
+    gcs = None
+    if args.gcs != "none":
+        from groundstation.gcs_link import GcsLink, parse_sysids
+        from usv_common.mavlink.signing import load_key
+        try:
+            gcs_key = load_key(args.gcs_key) if args.gcs_key else None   # the GCS link's own key, not the fleet's
+            gcs = GcsLink(FleetSocket(args.gcs, key=gcs_key), parse_sysids(args.gcs_sysids), gcs_key)
+        except (OSError, ConfigError) as exc:
+            print(f"usv-gs run: cannot open the GCS output {args.gcs}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     from groundstation import control as ctl
     try:
         control = FleetSocket(args.control)
@@ -276,13 +286,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     status = (lambda line: print(line, flush=True)) if not args.quiet else None
-    gcs = None
-    if args.gcs != "none":
-        try:
-            gcs = FleetSocket(args.gcs)
-        except (OSError, ConfigError) as exc:
-            print(f"usv-gs run: cannot open the GCS output {args.gcs}: {exc}", file=sys.stderr)
-            return EXIT_USAGE
     gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status,
                        checkpoint=run_dir / "checkpoint.json", resume=args.resume, control=control, gcs=gcs)
     if key is not None:
@@ -295,12 +298,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         tlog.close()
         fleet.close()
         control.close()
+        if gcs is not None:
+            gcs.close()
     c = gs.counters
     fc = fleet.counters
     print(f"usv-gs result {result or 'stopped'} broadcasts {c.broadcasts} broadcast_bytes {c.broadcast_bytes} "
           f"forwarded_bytes {c.forwarded_bytes} announce_bytes {c.announce_bytes} rejected {sum(c.rejected.values())} "
           f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} unsigned {getattr(fc, 'rx_unsigned', 0)} "
-          f"bad_signature {getattr(fc, 'rx_bad_signature', 0)} replayed {getattr(fc, 'rx_replayed', 0)}",
+          f"bad_signature {getattr(fc, 'rx_bad_signature', 0)} replayed {getattr(fc, 'rx_replayed', 0)} "
+          f"gcs_rejected {gs.link_rejections().get('gcs', 0)} control_rejected {gs.link_rejections()['control']}",
           flush=True)
     return EXIT_OK if result == "completed" else EXIT_FAIL
 
@@ -563,7 +569,13 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    help="fleet signing key (usv-gs keygen FILE): sign everything sent, drop unsigned/forged/replayed")
     p.add_argument("--gcs", default="udpout:127.0.0.1:14550",
                    help="ground control station output (QGroundControl/MAVProxy): every vessel's heartbeat, "
-                        "position, attitude, status and text; their commands to one vessel reach it; 'none' = off")
+                        "position, attitude, status and text; its requests to one vessel reach it, taken only from this "
+                        "endpoint (udpin: the first GCS heard) and --gcs-sysids; 'none' = off")
+    p.add_argument("--gcs-sysids", default="255,254", metavar="IDS",
+                   help="GCS system ids whose requests are taken (comma-separated); others are dropped and counted")
+    p.add_argument("--gcs-key", default=None, metavar="FILE",
+                   help="MAVLink 2 signing on the GCS link with this key (not the fleet's): telemetry to the GCS "
+                        "signed, unsigned or forged GCS input refused")
     p.add_argument("--control", default="udpin:127.0.0.1:0",
                    help="local control link for the operator's commands (port 0: the OS chooses)")
     p.add_argument("--name", default=None, help="name the operator's commands use (--gs NAME); default the mission's")

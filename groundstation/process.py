@@ -17,6 +17,7 @@ import logging
 import math
 import os
 import secrets
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -27,7 +28,8 @@ from groundstation.reference import GoalPath
 from groundstation.scenario import Scenario
 from groundstation.station import (GsState, current, frame_of, gs_init, gs_resume, gs_step, request_scale,
                                    request_shape, set_mission, start_mission)
-from onboard.inbox import GCS_TO_VEHICLE, GS_SYSID, VEHICLE_TO_GCS
+from groundstation.gcs_link import GcsLink
+from onboard.inbox import GS_SYSID, VEHICLE_TO_GCS
 from onboard.vehicle import COMPANION_COMPONENT
 from usv_common.clock import Clock
 from usv_common.errors import FormationError, UsvError
@@ -90,6 +92,7 @@ class GsCounters:
     forwarded_bytes: int = 0
     announce_bytes: int = 0
     rejected: dict[str, int] = field(default_factory=dict)
+    control_rejected: dict[str, int] = field(default_factory=dict)   # control port: not a USV_COMMAND
 
 
 class GroundStation:
@@ -99,7 +102,7 @@ class GroundStation:
                  tlog: TlogWriter | None = None, wait_timeout_s: float = 60.0,
                  status: Callable[[str], None] | None = None, checkpoint: Path | None = None,
                  resume: bool = False, control: FleetSocket | None = None,
-                 gcs: FleetSocket | None = None) -> None:
+                 gcs: GcsLink | FleetSocket | None = None) -> None:
         self.sc = sc
         self.cfg = sc.gs_config()
         self.fleet = fleet
@@ -126,8 +129,8 @@ class GroundStation:
         self._next_heartbeat = -math.inf
         self.checkpoint = checkpoint
         self.control = control
-        self.gcs = gcs
-        self.gcs_forwarded = 0
+        # a bare socket gets the default admission rules (GCS endpoint, system ids 255/254)
+        self.gcs: GcsLink | None = GcsLink(gcs) if isinstance(gcs, FleetSocket) else gcs
         self._next_checkpoint = -math.inf
         self._resume_mt = 0.0
         if resume:
@@ -163,8 +166,7 @@ class GroundStation:
                 log.warning("vessel %d found again", src)
             kind = msg.get_type()
             if self.gcs is not None and kind in VEHICLE_TO_GCS and msg.get_srcComponent() != COMPANION_COMPONENT:
-                self.gcs.send(raw)             # the vessel's autopilot, as a GCS expects to see it
-                self.gcs_forwarded += 1
+                self.gcs.forward(msg, raw)     # the vessel's autopilot, as a GCS expects to see it
                 if kind != "HEARTBEAT":
                     continue
             if kind == "USV_STATE":
@@ -248,6 +250,10 @@ class GroundStation:
             for msg, addr in self.control.recv():
                 if msg.get_type() == "USV_COMMAND":
                     self._on_command(msg, addr, now)
+                else:
+                    why = f"{msg.get_type()}: not an operator command"
+                    self.counters.control_rejected[why] = self.counters.control_rejected.get(why, 0) + 1
+                    self._warn.warn(now, "control", "control port: dropped %s from %s", why, addr)
         if self.gcs is not None:
             self._from_gcs(now)
         for v in self.vessels.values():
@@ -326,15 +332,17 @@ class GroundStation:
     def _from_gcs(self, now: float) -> None:
         """A ground control station's requests to one vessel go to that vessel only (MAVLink routing)."""
         assert self.gcs is not None
-        for msg, addr in self.gcs.recv():
-            if self.gcs.remote is None or addr != self.gcs.remote:
-                self.gcs.remote = addr                    # answer the GCS where it speaks from
-            kind = msg.get_type()
-            target = getattr(msg, "target_system", None)
-            vl = self.vessels.get(target - 1) if isinstance(target, int) else None
-            if kind not in GCS_TO_VEHICLE or vl is None or vl.addr is None:
+        # only the GCS endpoint's, from allowed system ids (and signed, with a GCS key): see gcs_link
+        for msg in self.gcs.recv(now, (v + 1 for v in self.vessels)):
+            vl = self.vessels[msg.target_system - 1]
+            if vl.addr is None:
                 continue
-            self.fleet.send(bytes(msg.pack(self.codec.mav)), vl.addr)
+            try:
+                packet = bytes(msg.pack(self.codec.mav))
+            except (struct.error, ValueError, TypeError, OverflowError) as exc:
+                self._reject(now, f"{msg.get_type()} from the GCS: cannot be packed ({exc})")
+                continue
+            self.fleet.send(packet, vl.addr)
 
     # ------------------------------------------------------------ operator commands
     def _on_command(self, m: Any, addr: Addr, now: float) -> None:
@@ -455,8 +463,18 @@ class GroundStation:
         self.pending = self.pending[len(self.pending) - left:] if left else []
         log.warning("resuming the mission at t = %.1f s from (%.1f, %.1f)", self._resume_mt, doc["x_m"], doc["y_m"])
 
+    def link_rejections(self) -> dict[str, int]:
+        """What the ground station's ports refused: fleet, GCS (address, system id, signing) and control."""
+        out = {"fleet": sum(self.counters.rejected.values()) + self.fleet.counters.rx_rejected_signing
+               + self.fleet.counters.rx_bad}
+        if self.gcs is not None:
+            out["gcs"] = self.gcs.rejected_total
+        if self.control is not None:
+            out["control"] = sum(self.counters.control_rejected.values()) + self.control.counters.rx_bad
+        return out
+
     def status_line(self, now: float) -> str:
-        """A live status: a header line, then one line per vessel."""
+        """A live status: a header line, then one line per vessel, then what the ports refused (if any)."""
         mt = now - self.mission_t0 if self.mission_t0 is not None else 0.0
         lines = [f"{self.phase} t={mt:6.1f}s mission {self.gs.mission.name.lower()} shape {self.gs.shape_name} "
                  f"scale {self.gs.scale:.2f} reference ({self.gs.ref.x_m:.1f}, {self.gs.ref.y_m:.1f})"]
@@ -469,6 +487,11 @@ class GroundStation:
             lines.append(f"  vessel {v.vessel} (sysid {v.vessel + 1}) slot {s.slot}: ({s.hull_x_m:7.1f}, "
                          f"{s.hull_y_m:7.1f}) m {s.speed_m_s:4.2f} m/s track {track:5.2f} m"
                          f"{' LOST' if v.lost else ''}{' OUTSIDE FENCE' if s.health & Health.OUTSIDE_FENCE else ''}")
+        rej = self.link_rejections()
+        if any(rej.values()):
+            detail = f" ({', '.join(f'{k} {n}' for k, n in sorted(self.gcs.counters().items()))})" \
+                if self.gcs is not None and self.gcs.rejected_total else ""
+            lines.append("  rejected: " + ", ".join(f"{k} {n}" for k, n in rej.items()) + detail)
         return "\n".join(lines)
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> str:
