@@ -241,8 +241,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         print("usv-gs run: --speedup must be > 0", file=sys.stderr)
         return EXIT_USAGE
     run_dir = Path(args.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    _file_log(run_dir / "groundstation.log")
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        _file_log(run_dir / "groundstation.log")
+    except OSError as exc:   # read-only, full or not a folder: say so before anything starts
+        print(f"usv-gs run: cannot write to the run folder {run_dir}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_FAIL
     key = None
     if args.key:
         from usv_common.mavlink.signing import load_key
@@ -272,9 +276,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if any(g["name"] == name for g in ctl.running()):
         name = f"{name}-{os.getpid()}"
     reg = ctl.register(name, int(control.address.rsplit(":", 1)[1]), run_dir)
-    tlog = TlogWriter(args.tlog or run_dir / "mission.tlog")
-    # the mission beside its record, so `usv-gs metrics RUN/mission.tlog` can judge it alone
-    (run_dir / "scenario.yaml").write_text(Path(args.mission).read_text())
+    try:
+        tlog = TlogWriter(args.tlog or run_dir / "mission.tlog")
+        # the mission beside its record, so `usv-gs metrics RUN/mission.tlog` can judge it alone
+        (run_dir / "scenario.yaml").write_text(Path(args.mission).read_text())
+    except OSError as exc:
+        ctl.unregister(reg)
+        print(f"usv-gs run: cannot write the mission record in {run_dir}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_FAIL
     print(f"usv-gs fleet {fleet.address}", flush=True)
     print(f"usv-gs control {name} {control.address}", flush=True)
     clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
@@ -308,6 +317,9 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"bad_signature {getattr(fc, 'rx_bad_signature', 0)} replayed {getattr(fc, 'rx_replayed', 0)} "
           f"gcs_rejected {gs.link_rejections().get('gcs', 0)} control_rejected {gs.link_rejections()['control']}",
           flush=True)
+    if gs.recording_failed:
+        # stdout: usv-sitl reads it; the mission itself went on
+        print(f"usv-gs recording FAILED: {gs.recording_failed} ({tlog.dropped} packets not recorded)", flush=True)
     return EXIT_OK if result == "completed" else EXIT_FAIL
 
 

@@ -441,8 +441,12 @@ class GroundStation:
                "scale": self.gs.scale_target, "schedule_left": len(self.pending),
                "shape_version": self.gs.shape_version}
         tmp = self.checkpoint.with_suffix(".tmp")
-        tmp.write_text(json.dumps(doc))
-        os.replace(tmp, self.checkpoint)
+        try:
+            tmp.write_text(json.dumps(doc))
+            os.replace(tmp, self.checkpoint)
+        except OSError as exc:   # disk full, read-only folder: the mission goes on, without a fresh checkpoint
+            self._warn.warn(self.clock.now(), "checkpoint", "cannot write the checkpoint %s (%s): "
+                            "--resume would restart from an older one", self.checkpoint, exc.strerror or exc)
 
     def _load_checkpoint(self) -> None:
         if self.checkpoint is None or not self.checkpoint.exists():
@@ -463,6 +467,11 @@ class GroundStation:
         self.pending = self.pending[len(self.pending) - left:] if left else []
         log.warning("resuming the mission at t = %.1f s from (%.1f, %.1f)", self._resume_mt, doc["x_m"], doc["y_m"])
 
+    @property
+    def recording_failed(self) -> str | None:
+        """Why the tlog stopped recording (the mission went on), or None."""
+        return self.tlog.failed if self.tlog is not None else None
+
     def link_rejections(self) -> dict[str, int]:
         """What the ground station's ports refused: fleet, GCS (address, system id, signing) and control."""
         out = {"fleet": sum(self.counters.rejected.values()) + self.fleet.counters.rx_rejected_signing
@@ -477,7 +486,8 @@ class GroundStation:
         """A live status: a header line, then one line per vessel, then what the ports refused (if any)."""
         mt = now - self.mission_t0 if self.mission_t0 is not None else 0.0
         lines = [f"{self.phase} t={mt:6.1f}s mission {self.gs.mission.name.lower()} shape {self.gs.shape_name} "
-                 f"scale {self.gs.scale:.2f} reference ({self.gs.ref.x_m:.1f}, {self.gs.ref.y_m:.1f})"]
+                 f"scale {self.gs.scale:.2f} reference ({self.gs.ref.x_m:.1f}, {self.gs.ref.y_m:.1f})"
+                 f"{' RECORDING FAILED' if self.recording_failed else ''}"]
         for v in self.vessels.values():
             s = v.state
             if s is None:

@@ -152,6 +152,7 @@ class SitlRun:
         self.gs_port: int | None = None
         self.gs_name: str | None = None
         self.sim_ports: dict[int, int] = {}
+        self.metrics_error = ""
         self.hull_cfg = run_dir / "hull.yaml"
         self.hull_cfg.write_text(yaml.safe_dump(dict(self.sc.raw_params.get("hull") or {})))
         # MAVLink 2 signing on the fleet link, on by default: a fresh key per run, owner-only
@@ -216,9 +217,17 @@ class SitlRun:
 
         tlog = self.run_dir / "mission.tlog"
         if not tlog.exists():
+            self.metrics_error = f"no tlog at {tlog}"
             return None
-        m = metrics_from_tlog(tlog, self.sc)
-        (self.run_dir / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        try:
+            m = metrics_from_tlog(tlog, self.sc)
+        except (ValueError, OSError) as exc:   # e.g. a recording cut short by a full disk
+            self.metrics_error = f"cannot judge {tlog}: {exc}"
+            return None
+        try:
+            (self.run_dir / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        except OSError as exc:
+            log.warning("cannot write %s: %s", self.run_dir / "metrics.json", exc.strerror or exc)
         return m
 
 
@@ -261,9 +270,11 @@ def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | 
         fleet.stop_all()
         while not gs.lines.empty():
             line = gs.lines.get()
-            if live or line.startswith("usv-gs result"):
+            if live or line.startswith(("usv-gs result", "usv-gs recording FAILED")):
                 print(line, flush=True)
         metrics = run.metrics()
+        if metrics is None:
+            print(f"usv-sitl: no metrics: {run.metrics_error}", file=sys.stderr)
         ok = gs_code == 0 and metrics is not None and metrics.get("reached_goal") is not False
         code = EXIT_OK if ok else EXIT_FAIL
     finally:
@@ -323,6 +334,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                                   not args.quiet, signing=not args.no_signing, key_file=args.key)
     except RuntimeError as exc:
         print(f"usv-sitl: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    except (OSError, ConfigError) as exc:   # e.g. a read-only or full run folder (ConfigError: its key file)
+        if isinstance(exc, OSError) and exc.filename:
+            print(f"usv-sitl: cannot write {exc.filename} (run folder {run_dir}): {exc.strerror}", file=sys.stderr)
+        else:
+            print(f"usv-sitl: run folder {run_dir}: {exc}", file=sys.stderr)
         return EXIT_FAIL
     if metrics is not None:
         for line in summary_lines(metrics):

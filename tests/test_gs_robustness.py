@@ -152,3 +152,89 @@ def test_starting_version(draw, checkpoint, want):
     from groundstation.process import VERSION_MAX, starting_version
     v = starting_version(draw, checkpoint)
     assert v == want and 0 <= v <= VERSION_MAX
+
+
+# ---------------------------------------------------------------- item 8: disk errors
+class _FullDisk:
+    """A file that takes a few writes, then fails as a full disk does."""
+
+    def __init__(self, ok_writes: int = 3) -> None:
+        self.ok_writes = ok_writes
+        self.writes = 0
+
+    def write(self, data: bytes) -> int:
+        self.writes += 1
+        if self.writes > self.ok_writes:
+            raise OSError(28, "No space left on device")
+        return len(data)
+
+    def flush(self) -> None:
+        raise OSError(28, "No space left on device")
+
+    def close(self) -> None:
+        raise OSError(28, "No space left on device")
+
+
+def test_a_full_disk_stops_the_recording_not_the_writer(tmp_path, caplog):
+    w = TlogWriter(tmp_path / "x.tlog")
+    w._fh.close()
+    w._fh = _FullDisk()
+    with caplog.at_level("ERROR"):
+        for _ in range(100):
+            w.write(b"\xfd" + bytes(20))
+        w.flush()
+        w.close()
+    assert w.failed is not None and "No space left on device" in w.failed
+    assert w.dropped == 97
+    assert len([r for r in caplog.records if r.levelname == "ERROR"]) == 1   # said once
+
+
+def test_the_ground_station_flies_on_when_the_tlog_and_checkpoint_cannot_be_written(tmp_path, monkeypatch):
+    from groundstation import process
+    from usv_common.mavlink.fleet_link import FleetSocket
+
+    sc = load_scenario(SC / "three_line.yaml")
+    fleet = FleetSocket("udpin:127.0.0.1:0")
+    clock = _StillClock()
+    tlog = TlogWriter(tmp_path / "mission.tlog")
+    tlog._fh.close()
+    tlog._fh = _FullDisk()
+    # a checkpoint in a folder that is gone (as a read-only or removed run folder)
+    gs = process.GroundStation(sc, fleet, clock, sc.origin, tlog, checkpoint=tmp_path / "gone" / "checkpoint.json")
+    try:
+        for k in range(20):
+            clock.t = 0.1 * k
+            assert gs.tick(clock.t)          # before: OSError out of the loop
+        gs._save_checkpoint(1.0)
+        gs.run(lambda: clock.t > 3.0)        # its last flush fails too
+    finally:
+        fleet.close()
+    assert getattr(gs, "recording_failed", None) and "No space left" in gs.recording_failed
+    assert "RECORDING FAILED" in gs.status_line(clock.t)
+
+
+def test_usv_gs_run_refuses_an_unwritable_run_folder_with_a_message(tmp_path, capsys):
+    from groundstation.cli import main
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code = main(["run", str(SC / "three_line.yaml"), "--run-dir", str(blocker / "run"), "--fleet",
+                 "udpin:127.0.0.1:0", "--gcs", "none", "-q"])
+    assert code == 1
+    assert "cannot write to the run folder" in capsys.readouterr().err
+
+
+def test_usv_sitl_ends_with_a_message_on_an_unwritable_run_folder(tmp_path, capsys):
+    from groundstation.sitl import main
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code = main([str(SC / "three_line.yaml"), "--run-dir", str(blocker / "run"), "-q"])
+    assert code == 1
+    assert "usv-sitl: cannot write" in capsys.readouterr().err
+
+
+def test_usv_sitl_says_why_a_cut_short_recording_has_no_metrics(tmp_path):
+    from groundstation.sitl import SitlRun
+    run = SitlRun(str(SC / "three_line.yaml"), 1.0, None, None, tmp_path / "run", signing=False)
+    (tmp_path / "run" / "mission.tlog").write_bytes(b"\x00" * 7)   # the disk filled at once
+    assert run.metrics() is None
+    assert "no USV_STRUCTURE" in run.metrics_error

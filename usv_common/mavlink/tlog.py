@@ -1,8 +1,14 @@
 """Telemetry logs in pymavlink's .tlog format: per message, an 8-byte big-endian
 timestamp (microseconds since the Unix epoch) followed by the raw packet.
-mavlogdump.py and mavutil read them (with the fleet dialect to decode ours)."""
+mavlogdump.py and mavutil read them (with the fleet dialect to decode ours).
+
+Recording is not flight-critical: a write that fails (disk full, a read-only
+or removed folder) stops the recording, logged once, and never raises; the
+writer says so in ``failed`` and counts what it dropped after that.
+"""
 from __future__ import annotations
 
+import logging
 import struct
 import time
 from pathlib import Path
@@ -10,6 +16,7 @@ from typing import BinaryIO, Iterator
 
 from usv_common.mavlink import dialect
 
+log = logging.getLogger(__name__)
 _TS = struct.Struct(">Q")
 
 
@@ -17,18 +24,44 @@ class TlogWriter:
     """Append packets with a wall-clock timestamp (only for the record, never for control)."""
 
     def __init__(self, path: str | Path) -> None:
+        """Open path for appending (OSError if it cannot be opened: the caller reports it)."""
         self.path = Path(path)
         self._fh: BinaryIO = open(self.path, "ab")
+        self.failed: str | None = None      # why the recording stopped, once it has
+        self.dropped = 0                    # packets not recorded since
 
     def write(self, packet: bytes, unix_time_s: float | None = None) -> None:
+        if self.failed is not None:
+            self.dropped += 1
+            return
         t = time.time() if unix_time_s is None else unix_time_s
-        self._fh.write(_TS.pack(int(t * 1e6)) + packet)
+        try:
+            self._fh.write(_TS.pack(int(t * 1e6)) + packet)
+        except (OSError, ValueError) as exc:   # ValueError: the file was closed under us
+            self._fail(exc)
+
+    def _fail(self, exc: Exception) -> None:
+        self.failed = f"cannot write {self.path}: {getattr(exc, 'strerror', None) or exc}"
+        self.dropped += 1
+        log.error("recording stopped (the mission goes on): %s", self.failed)
+        try:
+            self._fh.close()
+        except (OSError, ValueError):
+            pass   # what was buffered is lost with the disk; the tlog keeps what was written before
 
     def flush(self) -> None:
-        self._fh.flush()
+        if self.failed is None:
+            try:
+                self._fh.flush()
+            except (OSError, ValueError) as exc:
+                self._fail(exc)
 
     def close(self) -> None:
-        self._fh.close()
+        if self.failed is None:
+            try:
+                self._fh.close()
+            except (OSError, ValueError) as exc:
+                self._fail(exc)
 
 
 def read_tlog(path: str | Path) -> Iterator[tuple[float, object]]:
