@@ -353,6 +353,11 @@ class GroundStation:
         try:
             if c == CMD_STATUS:
                 answer = f"{self.phase}, mission {self.gs.mission.name.lower()}"
+                rej = {k: n for k, n in self.link_rejections().items() if n}
+                if rej:   # what the ports refused, for `usv-gs status`
+                    answer += ", rejected " + " ".join(f"{k} {n}" for k, n in rej.items())
+                if self.recording_failed:
+                    answer += ", RECORDING FAILED"
             elif self.phase not in ("running", "assigning", "waiting") or self.gs.mission == MissionState.ABORTED:
                 ok, answer = False, f"the mission is {self.phase} ({self.gs.mission.name.lower()})"
             elif c == CMD_SHAPE:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from groundstation.control import CMD_STATUS
 from groundstation.gcs_link import GcsLink, gcs_verdict, parse_sysids
 from groundstation.process import GroundStation
 from groundstation.scenario import load_scenario
@@ -130,6 +131,16 @@ def test_udpout_gcs_takes_commands_only_from_its_endpoint(rig_factory):
     assert r.gs.gcs.rejected == {"not from the GCS endpoint": 1, "system id not allowed": 1}
     assert r.gs.link_rejections()["gcs"] == 2
     assert "rejected: fleet 0, gcs 2, control 0" in r.gs.status_line(0.0)
+    # and in the answer `usv-gs status` prints
+    op = r.mod.MAVLink(None, srcSystem=255, srcComponent=0)
+    status = bytes(r.mod.MAVLink_usv_command_message(1, CMD_STATUS, 0, 0, 0, 0, b"").pack(op))
+    r.attacker.sendto(status, ("127.0.0.1", r.control.sock.getsockname()[1]))
+    time.sleep(0.02)
+    r.gs.tick(0.0)
+    rx = r.mod.MAVLink(None)
+    texts = [m.text for d in _drain(r.attacker) for m in (rx.parse_buffer(d) or [])
+             if m.get_type() == "USV_COMMAND_ACK"]
+    assert texts and "rejected gcs 2" in texts[0], texts
 
 
 def test_listening_gcs_port_locks_to_the_first_gcs_heard(rig_factory):
