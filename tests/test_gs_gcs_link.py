@@ -46,7 +46,7 @@ def _drain(sock: socket.socket, seconds: float = 0.3) -> list[bytes]:
     while time.monotonic() < end:
         try:
             out.append(sock.recvfrom(65535)[0])
-        except socket.timeout:
+        except TimeoutError:
             if out:
                 break
     return out

@@ -63,7 +63,7 @@ def test_tlog_metrics_keep_every_formation_version(tmp_path, sessions):
     rec = record_from_tlog(path, sc)
     every = {v for s in sessions for v in s}
     assert set(rec.formations) == every
-    assert set(int(v) for v in rec.shape_version) <= every
+    assert {int(v) for v in rec.shape_version} <= every
 
 
 # ---------------------------------------------------------------- item 4: --resume at speedup 1
