@@ -340,7 +340,8 @@ class GroundStation:
             try:
                 packet = bytes(msg.pack(self.codec.mav))
             except (struct.error, ValueError, TypeError, OverflowError) as exc:
-                self._reject(now, f"{msg.get_type()} from the GCS: cannot be packed ({exc})")
+                log.debug("GCS %s cannot be packed: %r", msg.get_type(), exc)
+                self._reject(now, f"{msg.get_type()} from the GCS: cannot be packed")
                 continue
             self.fleet.send(packet, vl.addr)
 
