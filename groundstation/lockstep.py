@@ -19,6 +19,7 @@ from groundstation.station import current, frame_of, gs_init, gs_step, request_s
 from onboard.inbox import GS_SYSID, FleetInbox
 from onboard.node import HullFix, NodeState, advance_frame, node_step
 from sim_vehicle import hull as hullsim
+from sim_vehicle import plant, sensors, water
 from usv_common.errors import UsvError
 from usv_common.mavlink.codec import FleetCodec, decode_state
 from usv_common.messages import StructureBroadcast, VesselState
@@ -64,7 +65,13 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     cfg = sc.gs_config()
     node_cfgs = [sc.node_config(i) for i in range(n)]
     hp = p.hull
-    hulls = [hullsim.HullState(x, y, yaw) for x, y, yaw in sc.start_poses(seed)]
+    hulls = [plant.initial(hp, x, y, yaw) for x, y, yaw in sc.start_poses(seed)]
+    # The water is shared by the fleet; each receiver and compass has its own error stream.
+    water_rng = water.water_rng(hp)
+    water_state = water.water_init(hp, water_rng)
+    sensor_rngs = [np.random.default_rng([seed, 0x5E45, i]) for i in range(n)]
+    sensor_states = [sensors.sensors_init(hp, r) for r in sensor_rngs]
+    ideal_sensors = hp.gnss == "ideal" and hp.compass == "ideal"
     gs = start_mission(gs_init(cfg, sc.shape, sc.scale), cfg, [(h.x_m, h.y_m) for h in hulls])
     nodes = [NodeState() for _ in range(n)]
     # the protocol: every message is encoded and decoded as on the link (each packet decoded once,
@@ -137,10 +144,14 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
                 changes.append((ramp_start, t))
                 ramp_start = None
         publish = k % state_every == 0
+        water_state, cur = water.current_at(water_state, hp, water_rng, t)
         for i in range(n):
             h = hulls[i]
             box = inboxes[i]
             mx, my, myaw = hullsim.observe(h, hp, rng)
+            if not ideal_sensors:
+                sensor_states[i], (mx, my, myaw, _vn, _ve) = sensors.sense(
+                    sensor_states[i], mx, my, myaw, 0.0, 0.0, hp, sensor_rngs[i], dt)
             fix = HullFix(t, mx, my, myaw, h.speed_m_s)
             states, rx = box.neighbour_lists()
             nodes[i], out = node_step(nodes[i], node_cfgs[i], t, dt, fix, box.broadcast, box.broadcast_rx_s,
@@ -154,7 +165,7 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
             sm = out.state_msg
             leader_xy[k, i] = (sm.leader_x_m, sm.leader_y_m)
             slot_xy[k, i] = (sm.target_x_m, sm.target_y_m) if out.active else (math.nan, math.nan)
-            hulls[i] = hullsim.step(h, hullsim.HullCommand(c.speed_m_s, c.yaw_rate_rad_s), hp, dt)
+            hulls[i] = plant.step(h, hullsim.HullCommand(c.speed_m_s, c.yaw_rate_rad_s), hp, dt, cur)
             if publish:
                 packet = vessel_codecs[i].pack(vessel_codecs[i].state(sm))
                 for m in gs_codec.parse(packet):

@@ -53,15 +53,18 @@ class SimConfigError(SimVehicleError, ValueError):
 
 # ------------------------------------------------------------------ config
 def _range_text(meta: Mapping[str, Any]) -> str:
+    if "choices" in meta:
+        return "one of " + ", ".join(repr(c) for c in meta["choices"])
     unit = meta.get("unit", "")
-    return f"[{meta['min']}, {meta['max']}]" + (f" {unit}" if unit else "")
+    return f"[{meta['min']}, {meta['max']}]" + (f" {unit}" if unit and unit != "-" else "")
 
 
 def build_params(cls: type, mapping: Any, source: str, section: str = "") -> Any:
-    """``cls`` (a parameter dataclass with unit/min/max metadata) with ``mapping`` applied.
+    """``cls`` (a parameter dataclass with unit/min/max or choices metadata) with ``mapping`` applied.
 
-    Refuses a non-mapping, an unknown key, a non-number and an out-of-range
-    value with the file, the key and the allowed range; then runs cls.check().
+    Refuses a non-mapping, an unknown key, a value of the wrong type (number,
+    integer, or one of the declared choices) and an out-of-range value with the
+    file, the key and the allowed range; then runs cls.check().
     """
     prefix = f"{section}." if section else ""
     if mapping is None:
@@ -69,17 +72,25 @@ def build_params(cls: type, mapping: Any, source: str, section: str = "") -> Any
     if not isinstance(mapping, Mapping):
         raise SimConfigError(source, section, f"expected a mapping of parameters, got {type(mapping).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    values: dict[str, float] = {}
+    values: dict[str, Any] = {}
     for key, value in mapping.items():
         f = fields.get(key)
         if f is None:
             raise SimConfigError(source, f"{prefix}{key}", f"unknown key (allowed: {', '.join(sorted(fields))})")
         allowed = _range_text(f.metadata)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise SimConfigError(source, f"{prefix}{key}", f"expected a finite number in {allowed}, got {value!r}")
+        if "choices" in f.metadata:
+            if not isinstance(value, str) or value not in f.metadata["choices"]:
+                raise SimConfigError(source, f"{prefix}{key}", f"expected {allowed}, got {value!r}")
+            values[key] = value
+            continue
+        is_int = f.type in ("int", int)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                or (is_int and not isinstance(value, int)):
+            what = "an integer" if is_int else "a finite number"
+            raise SimConfigError(source, f"{prefix}{key}", f"expected {what} in {allowed}, got {value!r}")
         if not f.metadata["min"] <= value <= f.metadata["max"]:
             raise SimConfigError(source, f"{prefix}{key}", f"{value!r} is out of range, allowed {allowed}")
-        values[key] = float(value)
+        values[key] = int(value) if is_int else float(value)
     obj = cls(**values)
     try:
         obj.check()

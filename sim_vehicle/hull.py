@@ -29,9 +29,19 @@ _TWO_PI = 2.0 * math.pi
 _SINC_SERIES_BELOW = 1.0e-4
 
 
-def _param(default: float, unit: str, lo: float, hi: float, doc: str) -> Any:
-    """Declare one parameter: default, unit, inclusive range [lo, hi], meaning."""
-    return dataclasses.field(default=default, metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
+def _param(default: Any, unit: str, lo: float | None, hi: float | None, doc: str,
+           choices: tuple[str, ...] | None = None) -> Any:
+    """Declare one parameter: default, unit, inclusive range [lo, hi] (or choices), meaning."""
+    meta: dict[str, Any] = {"unit": unit, "min": lo, "max": hi, "doc": doc}
+    if choices is not None:
+        meta["choices"] = choices
+    return dataclasses.field(default=default, metadata=meta)
+
+
+HULL_MODELS = ("unicycle", "otter")
+GNSS_RECEIVERS = ("ideal", "rtk", "sbas")
+COMPASSES = ("ideal", "magnetic", "dual_antenna")
+_SEED_MAX = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -40,8 +50,15 @@ class HullParams:
 
     Defaults describe a small USV (Clearpath Heron 1.7 m/s, Maritime Robotics
     Otter about 2-3 m/s).  ``tau_* = 0`` with huge acceleration limits gives the
-    paper's ideal unicycle.
+    paper's ideal unicycle.  ``model: otter`` replaces the unicycle by the 3-DOF
+    Otter of :mod:`sim_vehicle.otter`, driven through usv-sim's own speed and
+    turn-rate PI loops (``atc_*``, :mod:`sim_vehicle.rate_control`); the lags
+    ``tau_*`` then do not apply, the limits ``max_*`` cap the targets.
     """
+
+    model: str = _param("unicycle", "-", None, None,
+                        "hull dynamics: eq. (1) unicycle with lags, or the 3-DOF Otter (Fossen 2021)",
+                        choices=HULL_MODELS)
 
     max_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "largest forward (surge) speed through the water")
     max_yaw_rate_rad_s: float = _param(0.5, "rad/s", 0.01, 5.0, "largest turn rate, either direction")
@@ -54,6 +71,28 @@ class HullParams:
     current_east_m_s: float = _param(0.0, "m/s", -5.0, 5.0, "water current, east component (drifts the hull)")
     wind_drift_north_m_s: float = _param(0.0, "m/s", -5.0, 5.0, "leeway drift by wind, north component")
     wind_drift_east_m_s: float = _param(0.0, "m/s", -5.0, 5.0, "leeway drift by wind, east component")
+    current_variation_m_s: float = _param(0.0, "m/s", 0.0, 2.0,
+                                          "bound of the slowly varying part of the current; 0 = constant")
+    current_correlation_s: float = _param(600.0, "s", 1.0, 36000.0,
+                                          "correlation time of the current's random walk")
+    current_seed: int = _param(0, "-", 0, _SEED_MAX,
+                               "seed of the current's random walk (the same water for every hull)")
+    gnss: str = _param("ideal", "-", None, None,
+                       "GNSS receiver: white noise + Gauss-Markov bias per receiver (sim_vehicle.sensors)",
+                       choices=GNSS_RECEIVERS)
+    compass: str = _param("ideal", "-", None, None,
+                          "heading sensor: noise + slowly varying bias (sim_vehicle.sensors)",
+                          choices=COMPASSES)
+    atc_speed_p: float = _param(0.5, "1/(m/s)", 0.0, 10.0, "otter: ATC_SPEED_P, throttle per m/s of speed error")
+    atc_speed_i: float = _param(0.1, "1/m", 0.0, 10.0, "otter: ATC_SPEED_I, throttle per m of integrated error")
+    atc_speed_imax: float = _param(1.0, "-", 0.0, 1.0, "otter: ATC_SPEED_IMAX, largest integrator throttle")
+    cruise_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "otter: CRUISE_SPEED, speed of the feedforward")
+    cruise_throttle: float = _param(0.65, "-", 0.0, 1.0,
+                                    "otter: CRUISE_THROTTLE, throttle that gives CRUISE_SPEED")
+    atc_str_rat_p: float = _param(2.0, "1/(rad/s)", 0.0, 10.0, "otter: ATC_STR_RAT_P, steering per rad/s of error")
+    atc_str_rat_i: float = _param(1.0, "1/rad", 0.0, 10.0, "otter: ATC_STR_RAT_I, steering per rad of integrated error")
+    atc_str_rat_ff: float = _param(1.5, "1/(rad/s)", 0.0, 10.0, "otter: ATC_STR_RAT_FF, steering per rad/s of target")
+    atc_str_rat_imax: float = _param(1.0, "-", 0.0, 1.0, "otter: ATC_STR_RAT_IMAX, largest integrator steering")
     position_noise_m: float = _param(0.0, "m", 0.0, 50.0,
                                      "std dev of reported position noise per axis (measurement only)")
     heading_noise_rad: float = _param(0.0, "rad", 0.0, 1.0, "std dev of reported heading noise (measurement only)")
@@ -70,16 +109,25 @@ class HullParams:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
+            choices = f.metadata.get("choices")
+            if choices is not None:
+                if value not in choices:
+                    raise ValueError(f"HullParams.{f.name}: unknown {f.name} {value!r}, expected one of "
+                                     + ", ".join(repr(c) for c in choices))
+                continue
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise ValueError(f"HullParams.{f.name}: expected a finite number, got {value!r}")
+            if f.type in ("int", int) and value != int(value):
+                raise ValueError(f"HullParams.{f.name}: expected an integer, got {value!r}")
             if not lo <= value <= hi:
                 raise ValueError(f"HullParams.{f.name}: {value!r} is out of range, allowed [{lo}, {hi}] {unit}")
+        # The worst drift: the mean current at the far edge of its random walk, plus the wind.
         drift_m_s = math.hypot(self.current_north_m_s + self.wind_drift_north_m_s,
-                               self.current_east_m_s + self.wind_drift_east_m_s)
+                               self.current_east_m_s + self.wind_drift_east_m_s) + self.current_variation_m_s
         if drift_m_s >= self.max_speed_m_s:
             raise ValueError(
-                f"HullParams: total drift (current + wind) {drift_m_s:.3f} m/s must be below "
-                f"max_speed_m_s {self.max_speed_m_s} m/s, or the hull cannot hold station")
+                f"HullParams: total drift (current + its variation + wind) {drift_m_s:.3f} m/s must be below "
+                f"the hull's top speed max_speed_m_s {self.max_speed_m_s} m/s, or it cannot hold station")
 
 
 @dataclass(frozen=True)
@@ -100,6 +148,7 @@ class HullCommand:
 
     speed_m_s: float
     yaw_rate_rad_s: float
+    motors_off: bool = False   # HOLD / disarmed: no thrust at all (the otter's PI loops are bypassed)
 
 
 def wrap_pi(angle_rad: float) -> float:
@@ -147,17 +196,19 @@ def _lagged(x0: float, target: float, tau_s: float, rate_up: float, rate_down: f
     return x1, area / dt_s
 
 
-def step(state: HullState, cmd: HullCommand, params: HullParams, dt_s: float) -> HullState:
+def step(state: HullState, cmd: HullCommand, params: HullParams, dt_s: float,
+         current_m_s: tuple[float, float] | None = None) -> HullState:
     """Advance the hull by dt_s seconds under a command held constant over the step.
 
-    The command is clamped to [0, max_speed] and [-max_yaw_rate, +max_yaw_rate];
+    ``current_m_s`` (north, east) overrides the params' constant current (a
+    slowly varying current, :mod:`sim_vehicle.water`).  The command is clamped to [0, max_speed] and [-max_yaw_rate, +max_yaw_rate];
     a command with any non-finite field counts as zero speed and zero turn (stop).
     Raises ValueError unless dt_s is finite and > 0.  Deterministic.
     """
     if not (dt_s > 0.0 and math.isfinite(dt_s)):
         raise ValueError(f"hull.step: dt_s must be finite and > 0, got {dt_s!r}")
     v_cmd, w_cmd = cmd.speed_m_s, cmd.yaw_rate_rad_s
-    if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
+    if cmd.motors_off or not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
         v_cmd = w_cmd = 0.0
     v_cmd = _clamp(v_cmd, 0.0, params.max_speed_m_s)
     w_cmd = _clamp(w_cmd, -params.max_yaw_rate_rad_s, params.max_yaw_rate_rad_s)
@@ -176,8 +227,9 @@ def step(state: HullState, cmd: HullCommand, params: HullParams, dt_s: float) ->
         sinc = math.sin(half_turn) / half_turn
     chord_m = v_mean * dt_s * sinc
     mid_yaw = state.yaw_rad + half_turn
-    drift_n = params.current_north_m_s + params.wind_drift_north_m_s
-    drift_e = params.current_east_m_s + params.wind_drift_east_m_s
+    cur_n, cur_e = (params.current_north_m_s, params.current_east_m_s) if current_m_s is None else current_m_s
+    drift_n = cur_n + params.wind_drift_north_m_s
+    drift_e = cur_e + params.wind_drift_east_m_s
     return HullState(
         x_m=state.x_m + chord_m * math.cos(mid_yaw) + drift_n * dt_s,
         y_m=state.y_m + chord_m * math.sin(mid_yaw) + drift_e * dt_s,

@@ -57,12 +57,14 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sim_vehicle.geo import GeoOrigin
-from sim_vehicle.hull import HullCommand, HullParams, HullState, observe, step, wrap_pi
+from sim_vehicle import plant, sensors, water
+from sim_vehicle.hull import HullCommand, HullParams, HullState, observe, wrap_pi
 
 log = logging.getLogger(__name__)
 
 Message: TypeAlias = mavlink2.MAVLink_message
-STOP = HullCommand(0.0, 0.0)
+STOP = HullCommand(0.0, 0.0)                          # speed and turn-rate targets of zero
+MOTORS_OFF = HullCommand(0.0, 0.0, motors_off=True)   # HOLD, disarmed: no thrust, the hull drifts
 RESULT_ACCEPTED: int = mavlink2.MAV_RESULT_ACCEPTED     # COMMAND_ACK.result values
 RESULT_DENIED: int = mavlink2.MAV_RESULT_DENIED
 RESULT_FAILED: int = mavlink2.MAV_RESULT_FAILED
@@ -120,12 +122,15 @@ MSG_ATTITUDE = mavlink2.MAVLINK_MSG_ID_ATTITUDE
 MSG_LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MSG_GLOBAL_POSITION_INT = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 MSG_VFR_HUD = mavlink2.MAVLINK_MSG_ID_VFR_HUD
+MSG_GPS_RAW_INT = mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT
 STATUSTEXT_LEN = 50                   # chars of STATUSTEXT.text
+GPS_HDOP_CENTI = 80                   # GPS_RAW_INT eph, epv: HDOP / VDOP x 100 of an open-sky fix
+GPS_VDOP_CENTI = 120
 HEARTBEAT_INTERVAL_S = 1.0            # ArduPilot sends HEARTBEAT at 1 Hz
 
 # REQUEST_DATA_STREAM groups, as ArduPilot files these messages.
 _DATA_STREAMS: dict[int, tuple[int, ...]] = {
-    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: (MSG_SYS_STATUS,),
+    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: (MSG_SYS_STATUS, MSG_GPS_RAW_INT),
     mavlink2.MAV_DATA_STREAM_POSITION: (MSG_GLOBAL_POSITION_INT, MSG_LOCAL_POSITION_NED),
     mavlink2.MAV_DATA_STREAM_EXTRA1: (MSG_ATTITUDE,),
     mavlink2.MAV_DATA_STREAM_EXTRA2: (MSG_VFR_HUD,),
@@ -140,6 +145,12 @@ _SENSORS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SEN
             | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
             | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink2.MAV_SYS_STATUS_AHRS)
 _TIME_EPS_S = 1e-9                    # tolerance on sums of fixed ticks
+# Loiter within LOIT_RADIUS: a resting hull starts back at this fraction of the radius (it overshoots by
+# its stopping distance while it turns and speeds up against the current) and keeps driving until it is
+# within the settle fraction, so a steady current is held inside the radius, not at its edge.
+LOITER_RETURN_FRACTION = 0.75
+LOITER_SETTLE_FRACTION = 0.25
+LOITER_WEATHERVANE_MIN_M_S = 0.05     # drift below which a loitering hull keeps its heading
 WARN_INTERVAL_S = 5.0                 # between repeats of one warning (s of the caller's clock)
 
 
@@ -284,6 +295,7 @@ class VehicleServer:
         self._target_heading_rad = 0.0
         self._destination = (0.0, 0.0)
         self._loiter_point = (0.0, 0.0)
+        self._loiter_returning = False
         self._handlers: dict[str, Callable[[Any, float], None]] = {
             "HEARTBEAT": self._on_heartbeat,
             "COMMAND_LONG": self._on_command_long,
@@ -314,6 +326,7 @@ class VehicleServer:
             MSG_LOCAL_POSITION_NED: self._msg_local_position_ned,
             MSG_GLOBAL_POSITION_INT: self._msg_global_position_int,
             MSG_VFR_HUD: self._msg_vfr_hud,
+            MSG_GPS_RAW_INT: self._msg_gps_raw_int,
         }
         # Per message id: interval (s, None = off) and next due time (s).
         self._interval_s: dict[int, float | None] = {i: self._default_interval_s(i) for i in self._builders}
@@ -568,6 +581,7 @@ class VehicleServer:
         v = max(nav.speed_m_s, 0.0)
         stop_m = v * v / (2.0 * self.hull.max_decel_m_s2)
         self._loiter_point = (nav.x_m + stop_m * math.cos(nav.yaw_rad), nav.y_m + stop_m * math.sin(nav.yaw_rad))
+        self._loiter_returning = False
         self.submode = Submode.LOITER
 
     # --------------------------------------------------------------- control
@@ -575,12 +589,12 @@ class VehicleServer:
         """The hull command for this tick, from the mode, the targets and the nav solution."""
         self._nav = nav
         if not self.armed:
-            return STOP  # motors disarmed: no thrust
+            return MOTORS_OFF  # disarmed: no thrust
         if self.mode == Mode.GUIDED:
             return self._submodes[self.submode](now_s, nav)
         if self.mode == Mode.LOITER:
             return self._loiter_update(now_s, nav)
-        return STOP  # HOLD; MANUAL with no RC input
+        return MOTORS_OFF  # HOLD (motors off, the boat drifts); MANUAL with no RC input
 
     def _check_timeout(self, now_s: float) -> bool:
         """ArduPilot's guided timeout; True (and loiter started) when the target is stale."""
@@ -613,13 +627,34 @@ class VehicleServer:
         return self._drive_toward(math.atan2(de, dn), speed, nav)
 
     def _loiter_update(self, now_s: float, nav: NavSolution) -> HullCommand:
+        """Station keeping within LOIT_RADIUS, as ArduPilot's boat loiter, holding against a current.
+
+        ArduPilot asks (distance - radius) x LOIT_SPEED_GAIN of its ground-speed loop, which a
+        current pushes to the edge of the radius; here a hull at rest starts back at
+        LOITER_RETURN_FRACTION of the radius and asks distance x gain until it is within
+        LOITER_SETTLE_FRACTION, so it holds inside the radius whatever the hull model; its speed
+        falls with the cosine of the heading error (none at 90 degrees or more) so a skid-steer
+        hull turns on the spot rather than being carried off while it turns.
+        """
         dn, de = self._loiter_point[0] - nav.x_m, self._loiter_point[1] - nav.y_m
         dist_m = math.hypot(dn, de)
-        if dist_m <= self.params.loit_radius_m:
-            return STOP  # inside the radius: let the hull come to rest and drift
-        speed = min((dist_m - self.params.loit_radius_m) * self.params.loiter_speed_gain_1_s,
-                    self.params.wp_speed_m_s)
-        return self._drive_toward(math.atan2(de, dn), speed, nav)
+        radius_m = self.params.loit_radius_m
+        if dist_m > LOITER_RETURN_FRACTION * radius_m:
+            self._loiter_returning = True
+        elif dist_m <= LOITER_SETTLE_FRACTION * radius_m:
+            self._loiter_returning = False
+        if not self._loiter_returning:
+            # Near the point: zero speed, bow turned against the drift (weathervaning), so a hull
+            # whose speed loop measures ground speed holds the current on its bow.
+            drift_m_s = math.hypot(nav.vel_north_m_s, nav.vel_east_m_s)
+            if drift_m_s < LOITER_WEATHERVANE_MIN_M_S:
+                return STOP
+            return HullCommand(0.0, self._steer_to(math.atan2(-nav.vel_east_m_s, -nav.vel_north_m_s), nav))
+        speed = min(dist_m * self.params.loiter_speed_gain_1_s, self.params.wp_speed_m_s)
+        bearing_rad = math.atan2(de, dn)
+        # Turn (nearly) in place first: sailing on while turning carries the hull off downstream.
+        ratio = max(math.cos(wrap_pi(bearing_rad - nav.yaw_rad)), 0.0)
+        return HullCommand(speed * ratio, self._steer_to(bearing_rad, nav))
 
     def _drive_toward(self, bearing_rad: float, speed_m_s: float, nav: NavSolution) -> HullCommand:
         # ArduPilot loiter: 45 deg of heading error gives 75 % speed, 90 deg or more 50 %.
@@ -720,6 +755,19 @@ class VehicleServer:
             int(round(self.origin.alt_m * 1000.0)), 0,                   # mm AMSL, mm above home
             _int16(nav.vel_north_m_s * 100.0), _int16(nav.vel_east_m_s * 100.0), 0,  # cm/s
             _heading_cdeg(nav.yaw_rad))
+
+    def _msg_gps_raw_int(self, now_s: float, nav: NavSolution) -> Message:
+        """The receiver: fix type and satellites of the hull's GNSS preset, course and speed over ground."""
+        preset = sensors.GNSS_PRESETS[self.hull.gnss]
+        lat_deg, lon_deg = self.origin.to_global(nav.x_m, nav.y_m)
+        ground_m_s = math.hypot(nav.vel_north_m_s, nav.vel_east_m_s)
+        cog_cdeg = _heading_cdeg(math.atan2(nav.vel_east_m_s, nav.vel_north_m_s)) if ground_m_s > 0.0 else 0
+        h_acc_mm = int(round(max(preset.horizontal_rms_m, 0.001) * 1000.0))
+        return mavlink2.MAVLink_gps_raw_int_message(
+            int(round((self.unix_time_at_boot_s + now_s) * 1e6)), preset.fix_type,
+            int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), int(round(self.origin.alt_m * 1000.0)),
+            GPS_HDOP_CENTI, GPS_VDOP_CENTI, int(round(ground_m_s * 100.0)) & 0xFFFF, cog_cdeg,
+            preset.satellites, alt_ellipsoid=0, h_acc=h_acc_mm, v_acc=2 * h_acc_mm, vel_acc=0, hdg_acc=0, yaw=0)
 
     def _msg_vfr_hud(self, now_s: float, nav: NavSolution) -> Message:
         ground_m_s = math.hypot(nav.vel_north_m_s, nav.vel_east_m_s)
@@ -861,7 +909,11 @@ class MessageLink(Protocol):
 
 
 class SimVehicle:
-    """One simulated hull: its link, its autopilot (VehicleServer) and its physics."""
+    """One simulated hull: its link, its autopilot (VehicleServer), its sensors and its physics.
+
+    The water is a function of simulated time and ``current_seed`` (every vehicle with the same
+    parameters sees the same current); the receiver's and compass's errors draw from ``rng``.
+    """
 
     def __init__(self, server: VehicleServer, hull: HullParams, link: MessageLink | None,
                  rng: np.random.Generator, initial: HullState) -> None:
@@ -869,28 +921,40 @@ class SimVehicle:
         self.hull = hull
         self.link = link
         self.rng = rng
-        self.state = initial
+        self.state: plant.PlantState = plant.initial(hull, initial.x_m, initial.y_m, initial.yaw_rad) \
+            if hull.model != "unicycle" else initial
         self._vel_n_m_s = 0.0
         self._vel_e_m_s = 0.0
+        self._water_rng = water.water_rng(hull)
+        self._water = water.water_init(hull, self._water_rng)
+        self._sensors = sensors.sensors_init(hull, rng)
+        self._ideal_sensors = hull.gnss == "ideal" and hull.compass == "ideal"
+        self._last_sense_s: float | None = None
 
-    def nav_solution(self) -> NavSolution:
-        """Measured pose (with sensor noise) and the last step's ground velocity."""
-        x_m, y_m, yaw_rad = observe(self.state, self.hull, self.rng)
-        return NavSolution(x_m, y_m, yaw_rad, self.state.speed_m_s, self.state.yaw_rate_rad_s,
-                           self._vel_n_m_s, self._vel_e_m_s)
+    def nav_solution(self, now_s: float | None = None) -> NavSolution:
+        """Measured pose (receiver and compass errors) and the last step's ground velocity."""
+        x_m, y_m, yaw_rad = observe(self.state, self.hull, self.rng)  # type: ignore[arg-type]
+        vn, ve = self._vel_n_m_s, self._vel_e_m_s
+        if not self._ideal_sensors:
+            dt_s = 0.0 if self._last_sense_s is None or now_s is None else max(now_s - self._last_sense_s, 0.0)
+            self._last_sense_s = now_s
+            self._sensors, (x_m, y_m, yaw_rad, vn, ve) = sensors.sense(
+                self._sensors, x_m, y_m, yaw_rad, vn, ve, self.hull, self.rng, max(dt_s, 1e-6))
+        return NavSolution(x_m, y_m, yaw_rad, self.state.speed_m_s, self.state.yaw_rate_rad_s, vn, ve)
 
     def tick(self, now_s: float, dt_s: float) -> None:
         """Receive, control, send, then advance the physics from now_s to now_s + dt_s."""
         if self.link is not None:
             for msg in self.link.poll():
                 self.server.handle(msg, now_s)
-        nav = self.nav_solution()
+        nav = self.nav_solution(now_s)
         cmd = self.server.control(now_s, nav)
         if self.link is not None:
             for msg in self.server.outgoing(now_s, nav):
                 self.link.send(msg)
         prev = self.state
-        self.state = step(prev, cmd, self.hull, dt_s)
+        self._water, current = water.current_at(self._water, self.hull, self._water_rng, now_s)
+        self.state = plant.step(prev, cmd, self.hull, dt_s, current)
         # GPS-like ground velocity: the mean over the step, drift included.
         self._vel_n_m_s = (self.state.x_m - prev.x_m) / dt_s
         self._vel_e_m_s = (self.state.y_m - prev.y_m) / dt_s

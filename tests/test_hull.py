@@ -204,4 +204,7 @@ def test_params_check(overrides: dict[str, float], match: str | None) -> None:
 def test_params_metadata_declared() -> None:
     for f in dataclasses.fields(HullParams):
         assert set(f.metadata) >= {"unit", "min", "max", "doc"}, f.name
-        assert f.metadata["min"] <= f.default <= f.metadata["max"], f.name
+        if "choices" in f.metadata:
+            assert f.default in f.metadata["choices"], f.name
+        else:
+            assert f.metadata["min"] <= f.default <= f.metadata["max"], f.name

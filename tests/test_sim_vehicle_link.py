@@ -242,18 +242,57 @@ def test_guided_timeout_then_brake_at_decel_limit_then_hold() -> None:
     assert b.server.mode == Mode.GUIDED
 
 
-def test_guided_loiter_holds_station_against_current() -> None:
-    hull = HullParams(current_east_m_s=0.3)
+@pytest.mark.parametrize("model", ["unicycle", "otter"])
+@pytest.mark.parametrize("current", [(0.0, 0.3), (-0.4, 0.0), (0.28, -0.28)])
+def test_guided_loiter_holds_station_against_current(model: str, current: tuple[float, float]) -> None:
+    hull = HullParams(model=model, current_north_m_s=current[0], current_east_m_s=current[1])
     b = Bench(hull)
     b.guided_armed()
     b.run(5.0, each=lambda: b.link.gcs_send(set_target(1.5, 0.0)))
     b.run(5.0)                                   # timeout, brake; the loiter point is fixed
+    assert b.link.texts() == [TIMEOUT_TEXT]
     point = b.server._loiter_point
     dists = []
     b.run(120.0, each=lambda: dists.append(math.hypot(b.state.x_m - point[0], b.state.y_m - point[1])))
-    # Drifts to the 2 m loiter radius, then drives back: stays near the radius, never far off.
-    assert max(dists) < ServerParams().loit_radius_m + 1.0
-    assert max(dists[-1000:]) > 1.5
+    # Pushed out while it turns back (the otter turns at ~0.35 rad/s at most), it drives back,
+    # then holds the current inside LOIT_RADIUS for good.
+    assert max(dists) < ServerParams().loit_radius_m + 2.5
+    assert max(dists[1500:]) < ServerParams().loit_radius_m
+    assert b.server.mode == Mode.GUIDED
+
+
+def test_hold_drifts_with_the_current_loiter_does_not() -> None:
+    hull = HullParams(model="otter", current_east_m_s=0.4)
+    b = Bench(hull)
+    b.guided_armed()
+    assert b.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.HOLD) == mavlink2.MAV_RESULT_ACCEPTED
+    b.run(20.0)
+    assert_allclose(b.state.y_m, 0.4 * 20.0, atol=0.1)       # motors off: drifts at the current
+    assert b.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.LOITER) == mavlink2.MAV_RESULT_ACCEPTED
+    point = b.server._loiter_point
+    dists = []
+    b.run(90.0, each=lambda: dists.append(math.hypot(b.state.x_m - point[0], b.state.y_m - point[1])))
+    assert max(dists) < ServerParams().loit_radius_m + 0.5 and max(dists[-2000:]) < ServerParams().loit_radius_m
+
+
+def test_gps_raw_int_reports_the_receiver() -> None:
+    for gnss, fix in [("ideal", 3), ("rtk", 6), ("sbas", 4)]:
+        b = Bench(HullParams(gnss=gnss))
+        b.run(2.0)
+        raw = b.link.of_type("GPS_RAW_INT")
+        assert raw and raw[-1].fix_type == fix and raw[-1].satellites_visible >= 10
+
+
+def test_ground_velocity_and_heading_differ_under_cross_current() -> None:
+    b = Bench(HullParams(model="otter", current_east_m_s=0.5))
+    b.guided_armed()
+    b.run(30.0, each=lambda: b.link.gcs_send(set_target(1.0, 0.0)))   # heading north
+    gpi = b.link.of_type("GLOBAL_POSITION_INT")[-1]
+    att = b.link.of_type("ATTITUDE")[-1]
+    course = math.atan2(gpi.vy, gpi.vx)
+    assert abs(att.yaw) < 0.05                                  # bow still points north
+    assert_allclose(course, math.atan2(0.5, 1.0), atol=0.05)   # crabbing: ground track east of north
+    assert_allclose(gpi.vy / 100.0, 0.5, atol=0.03)
 
 
 @pytest.mark.parametrize("setup", ["disarmed", "manual", "hold", "loiter"])

@@ -1,0 +1,85 @@
+"""usv-sim's own speed and turn-rate loops, between the GUIDED target and the motors.
+
+As ArduPilot Rover's AR_AttitudeControl: the speed loop (ATC_SPEED_P/I, with
+the CRUISE_SPEED / CRUISE_THROTTLE feedforward) turns the speed target into
+throttle, measuring speed as the ground velocity along the heading (as
+``get_forward_speed`` does, so a head current is felt and the integrator
+makes up for it); the turn-rate loop (ATC_STR_RAT_FF/P/I) turns the rate target
+into steering.  Targets are slewed by the acceleration limits first
+(ATC_ACCEL_MAX / ATC_DECEL_MAX, ATC_STR_ACC_MAX).  Integrators stop growing
+while their output is saturated in the direction of the error (anti-windup)
+and are reset when the motors are off.  The skid-steer mixer then shares the
+motors fairly between the two (left = throttle + steering, right = throttle -
+steering, each in [-1, 1]; MOT_STR_THR_MIX 0.5).
+
+Units: speed m/s, yaw rate rad/s (+ clockwise), throttle and steering in [-1, 1].
+Pure functions of (state, targets, measurements, params, dt).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class RateState:
+    """Slewed targets and integrator outputs of the two loops."""
+
+    speed_target_m_s: float = 0.0
+    rate_target_rad_s: float = 0.0
+    speed_i: float = 0.0          # throttle from the speed integrator
+    steer_i: float = 0.0          # steering from the turn-rate integrator
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def _slew(current: float, target: float, up: float, down: float, dt_s: float) -> float:
+    """Move current toward target at most up*dt (away from zero) or down*dt (toward zero)."""
+    step_up = up * dt_s if abs(target) > abs(current) else down * dt_s
+    return _clamp(target, current - step_up, current + step_up)
+
+
+def _pi(error: float, ff: float, p: float, i: float, imax: float, integ: float, dt_s: float) -> tuple[float, float]:
+    """One PI update with feedforward: (output clamped to [-1, 1], new integrator)."""
+    trial = _clamp(integ + i * error * dt_s, -imax, imax)
+    out = ff + p * error + trial
+    if (out > 1.0 and error > 0.0) or (out < -1.0 and error < 0.0):
+        trial = integ                 # anti-windup: do not push further into saturation
+        out = ff + p * error + trial
+    return _clamp(out, -1.0, 1.0), trial
+
+
+def update(state: RateState, speed_target_m_s: float, rate_target_rad_s: float, speed_m_s: float,
+           yaw_rate_rad_s: float, params: Any, dt_s: float) -> tuple[RateState, float, float]:
+    """(new state, throttle, steering) for the targets and the measured forward speed and turn rate.
+
+    ``params`` is a HullParams (max_*, atc_*, cruise_*).
+    """
+    v_t = _clamp(speed_target_m_s, -params.max_speed_m_s, params.max_speed_m_s)
+    w_t = _clamp(rate_target_rad_s, -params.max_yaw_rate_rad_s, params.max_yaw_rate_rad_s)
+    v_t = _slew(state.speed_target_m_s, v_t, params.max_accel_m_s2, params.max_decel_m_s2, dt_s)
+    w_t = _slew(state.rate_target_rad_s, w_t, params.max_yaw_accel_rad_s2, params.max_yaw_accel_rad_s2, dt_s)
+    ff_thr = v_t * params.cruise_throttle / params.cruise_speed_m_s
+    throttle, speed_i = _pi(v_t - speed_m_s, ff_thr, params.atc_speed_p, params.atc_speed_i,
+                            params.atc_speed_imax, state.speed_i, dt_s)
+    steering, steer_i = _pi(w_t - yaw_rate_rad_s, params.atc_str_rat_ff * w_t, params.atc_str_rat_p,
+                            params.atc_str_rat_i, params.atc_str_rat_imax, state.steer_i, dt_s)
+    return RateState(v_t, w_t, speed_i, steer_i), throttle, steering
+
+
+def mix_skid(throttle: float, steering: float) -> tuple[float, float]:
+    """Skid-steer mixing: (left, right) motor commands in [-1, 1].
+
+    As AP_MotorsUGV with MOT_STR_THR_MIX = 0.5 (its default): when |throttle| +
+    |steering| exceeds 1 both are scaled down by the same factor, so the speed
+    loop keeps a say in a hard turn (the Otter's weaker astern thrust would
+    otherwise push it ahead whenever it turns on the spot).
+    """
+    throttle = _clamp(throttle, -1.0, 1.0)
+    steering = _clamp(steering, -1.0, 1.0)
+    saturation = abs(throttle) + abs(steering)
+    if saturation > 1.0:
+        throttle, steering = throttle / saturation, steering / saturation
+    return throttle + steering, throttle - steering
