@@ -1,0 +1,22 @@
+# current_cross with the Otter hull: the current acts through the velocity relative to the water.
+name: current_cross_otter
+description: Three Otter hulls form an arrowhead and follow a northbound line across a 0.5 m/s current setting east.
+setting: default
+duration_s: 200
+seed: 0
+formation:
+  shapes:
+    triangle: [[5, 0], [0, 5], [0, -5]]
+  shape: triangle
+  scale: 1.0
+vessels:
+  count: 3
+  start:
+    random: {x_m: [-20, 20], y_m: [-25, 25], min_spacing_m: 3.0}
+path:
+  type: line
+  start: [0, 0]
+  heading_deg: 0
+params:
+  reference: {cruise_speed_m_s: 1.0}
+  hull: {model: otter, current_east_m_s: 0.5}
