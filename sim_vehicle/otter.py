@@ -32,7 +32,7 @@ lockstep calls them ~10^4 times per simulated minute and vessel).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 # ---------------------------------------------------------------- main data
 G_M_S2 = 9.81
@@ -87,10 +87,13 @@ PROP_TIME_CONSTANT_S = 1.0
 YAW_MOMENT_MAX_N_M = PONTOON_Y_M * (THRUST_AHEAD_MAX_N + THRUST_ASTERN_MAX_N)
 
 
-@dataclass(frozen=True)
-class OtterState:
+class OtterState(NamedTuple):
     """Pose (m, m, rad), velocity relative to the water in the body frame (m/s, m/s, rad/s)
-    and the thrust of each propeller (N, + ahead)."""
+    and the thrust of each propeller (N, + ahead).
+
+    A NamedTuple rather than a frozen dataclass: as immutable and typed, and built several
+    times per tick and vessel in the lockstep, where a dataclass's __init__ costs 5x more.
+    """
 
     x_m: float
     y_m: float

@@ -16,8 +16,7 @@ yaw_rate_rad_s.  Pure functions of (state, command, params, current, dt).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Union
+from typing import NamedTuple, Union
 
 from sim_vehicle import otter, rate_control
 from sim_vehicle.hull import HullCommand, HullParams, HullState
@@ -26,8 +25,7 @@ from sim_vehicle.hull import step as unicycle_step
 MAX_SUBSTEP_S = 0.02
 
 
-@dataclass(frozen=True)
-class OtterHull:
+class OtterHull(NamedTuple):
     """The Otter's physical state and the state of usv-sim's rate loops that drive it."""
 
     body: otter.OtterState

@@ -17,13 +17,11 @@ Pure functions of (state, targets, measurements, params, dt).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 
-@dataclass(frozen=True)
-class RateState:
-    """Slewed targets and integrator outputs of the two loops."""
+class RateState(NamedTuple):
+    """Slewed targets and integrator outputs of the two loops (a NamedTuple: cheap to build)."""
 
     speed_target_m_s: float = 0.0
     rate_target_rad_s: float = 0.0

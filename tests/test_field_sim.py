@@ -258,3 +258,18 @@ def test_bad_hull_input_refused(tmp_path, capsys, hull: str, key: str, words: st
     assert err.value.key == key and words in str(err.value)
     assert main(["simulate", str(path)]) == 2
     assert words in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- lockstep
+def test_lockstep_with_otter_sbas_and_varying_current_is_deterministic() -> None:
+    from pathlib import Path
+
+    from groundstation.lockstep import simulate
+    path = Path(__file__).parent.parent / "config" / "scenarios" / "current_varying_otter.yaml"
+    sc = load_scenario(path)
+    hull = dataclasses.replace(sc.params.hull, gnss="sbas", compass="magnetic")
+    sc = dataclasses.replace(sc, duration_s=20.0, params=dataclasses.replace(sc.params, hull=hull))
+    a, b = simulate(sc), simulate(sc)
+    assert np.array_equal(a.hull_xy, b.hull_xy) and np.array_equal(a.cmd, b.cmd)
+    c = simulate(sc, seed=1)
+    assert not np.array_equal(a.hull_xy, c.hull_xy)
