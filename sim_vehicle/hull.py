@@ -83,8 +83,8 @@ class HullParams:
     compass: str = _param("ideal", "-", None, None,
                           "heading sensor: noise + slowly varying bias (sim_vehicle.sensors)",
                           choices=COMPASSES)
-    atc_speed_p: float = _param(0.5, "1/(m/s)", 0.0, 10.0, "otter: ATC_SPEED_P, throttle per m/s of speed error")
-    atc_speed_i: float = _param(0.1, "1/m", 0.0, 10.0, "otter: ATC_SPEED_I, throttle per m of integrated error")
+    atc_speed_p: float = _param(1.0, "1/(m/s)", 0.0, 10.0, "otter: ATC_SPEED_P, throttle per m/s of speed error")
+    atc_speed_i: float = _param(0.2, "1/m", 0.0, 10.0, "otter: ATC_SPEED_I, throttle per m of integrated error")
     atc_speed_imax: float = _param(1.0, "-", 0.0, 1.0, "otter: ATC_SPEED_IMAX, largest integrator throttle")
     cruise_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "otter: CRUISE_SPEED, speed of the feedforward")
     cruise_throttle: float = _param(0.65, "-", 0.0, 1.0,

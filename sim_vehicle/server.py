@@ -27,8 +27,14 @@ Rover/mode_guided.cpp, Rover/mode_loiter.cpp, libraries/GCS_MAVLink):
   HOLD 4, LOITER 5, GUIDED 15 (another mode number is refused with FAILED, as
   ArduPilot answers a mode it cannot enter);
 * entering GUIDED or LOITER, arming in them, and a guided timeout all start
-  the boat's loiter: hold station at the stopping point, drive back when more
-  than ``loit_radius_m`` away;
+  the boat's loiter: hold station at the stopping point within
+  ``loit_radius_m``, driving back when pushed out, bow turned against the drift
+  (see ``_loiter_update`` for where this departs from ArduPilot's law);
+* HOLD and disarmed stop the motors: the boat drifts with current and wind;
+* the hull is ``HullParams.model``: the unicycle takes the speed / turn-rate
+  targets directly, the otter through usv-sim's PI loops (sim_vehicle.plant);
+* GPS_RAW_INT (EXTENDED_STATUS stream) carries the receiver preset's fix type
+  and satellites; positions and heading carry its errors (sim_vehicle.sensors);
 * SET_POSITION_TARGET_LOCAL_NED is ignored outside GUIDED (and, a project
   choice, while disarmed); ignore bits are read as ArduPilot does (any bit of a
   group set = the group is ignored); a target whose acceleration is not ignored
@@ -165,7 +171,7 @@ class ServerParams:
 
     guid_timeout_s: float = _param(3.0, "s", 0.1, 60.0,
                                    "GUID_TIMEOUT: stop when speed/turn targets stop for this long")
-    loit_radius_m: float = _param(2.0, "m", 0.0, 100.0, "LOIT_RADIUS: drift allowed before loiter drives back")
+    loit_radius_m: float = _param(2.0, "m", 0.0, 100.0, "LOIT_RADIUS: loiter holds station within this")
     loiter_speed_gain_1_s: float = _param(0.5, "1/s", 0.01, 10.0,
                                           "LOIT_SPEED_GAIN: loiter speed per metre outside the radius")
     wp_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "WP_SPEED: cap on guided speed targets and waypoint speed")
