@@ -15,7 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from groundstation.scenario import Scenario
-from groundstation.station import current, frame_of, gs_init, gs_step, request_scale, request_shape, start_mission
+from groundstation.station import (
+    current,
+    frame_of,
+    gs_init,
+    gs_step,
+    request_scale,
+    request_shape,
+    start_mission,
+)
 from onboard.inbox import GS_SYSID, FleetInbox
 from onboard.node import HullFix, NodeState, advance_frame, node_step
 from sim_vehicle import hull as hullsim

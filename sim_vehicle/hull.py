@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -239,7 +239,18 @@ def step(state: HullState, cmd: HullCommand, params: HullParams, dt_s: float,
     )
 
 
-def observe(state: HullState, params: HullParams, rng: np.random.Generator) -> tuple[float, float, float]:
+class Pose(Protocol):
+    """Anything with a pose: the unicycle's HullState, the otter's state."""
+
+    @property
+    def x_m(self) -> float: ...
+    @property
+    def y_m(self) -> float: ...
+    @property
+    def yaw_rad(self) -> float: ...
+
+
+def observe(state: Pose, params: HullParams, rng: np.random.Generator) -> tuple[float, float, float]:
     """Measured (x_m, y_m, yaw_rad): the true pose plus Gaussian sensor noise.
 
     Position noise has std dev ``position_noise_m`` on each axis, heading noise

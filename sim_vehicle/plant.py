@@ -16,7 +16,7 @@ yaw_rate_rad_s.  Pure functions of (state, command, params, current, dt).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Union
+from typing import NamedTuple
 
 from sim_vehicle import otter, rate_control
 from sim_vehicle.hull import HullCommand, HullParams, HullState
@@ -52,7 +52,7 @@ class OtterHull(NamedTuple):
         return self.body.yaw_rate_rad_s
 
 
-PlantState = Union[HullState, OtterHull]
+PlantState = HullState | OtterHull
 
 
 def initial(params: HullParams, x_m: float, y_m: float, yaw_rad: float) -> PlantState:

@@ -939,7 +939,7 @@ class SimVehicle:
 
     def nav_solution(self, now_s: float | None = None) -> NavSolution:
         """Measured pose (receiver and compass errors) and the last step's ground velocity."""
-        x_m, y_m, yaw_rad = observe(self.state, self.hull, self.rng)  # type: ignore[arg-type]
+        x_m, y_m, yaw_rad = observe(self.state, self.hull, self.rng)
         vn, ve = self._vel_n_m_s, self._vel_e_m_s
         if not self._ideal_sensors:
             dt_s = 0.0 if self._last_sense_s is None or now_s is None else max(now_s - self._last_sense_s, 0.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import textwrap
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,9 +21,9 @@ DT_S = 0.05                                    # the onboard loop's 20 Hz
 
 
 def drive(params: HullParams, cmd: HullCommand, duration_s: float, yaw_rad: float = 0.0,
-          current: tuple[float, float] | None = None) -> list[plant.PlantState]:
+          current: tuple[float, float] | None = None) -> list[Any]:
     s = plant.initial(params, 0.0, 0.0, yaw_rad)
-    out = []
+    out: list[Any] = []
     for _ in range(round(duration_s / DT_S)):
         s = plant.step(s, cmd, params, DT_S, current)
         out.append(s)
@@ -117,7 +118,7 @@ def test_integrators_stay_bounded_and_reset_when_motors_off() -> None:
     rs = states[-1].rates
     assert abs(rs.speed_i) <= OTTER.atc_speed_imax and abs(rs.steer_i) <= OTTER.atc_str_rat_imax
     off = plant.step(states[-1], HullCommand(0.0, 0.0, motors_off=True), OTTER, DT_S)
-    assert off.rates == rate_control.RateState()
+    assert isinstance(off, plant.OtterHull) and off.rates == rate_control.RateState()
 
 
 @pytest.mark.parametrize("throttle, steering", [(0.5, 0.2), (1.0, 1.0), (-0.8, 0.6), (0.0, -1.0)])
@@ -220,7 +221,8 @@ def test_otter_in_a_varying_current_is_deterministic() -> None:
 def test_unicycle_through_the_plant_is_the_hull_step() -> None:
     from sim_vehicle.hull import step
     p = HullParams(current_north_m_s=0.1)
-    a = b = HullState(0.0, 0.0, 0.2)
+    a: Any = HullState(0.0, 0.0, 0.2)
+    b = a
     for k in range(300):
         c = HullCommand(1.0, 0.3 * math.sin(k / 20))
         a, b = plant.step(a, c, p, DT_S), step(b, c, p, DT_S)
