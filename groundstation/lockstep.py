@@ -141,7 +141,10 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
             h = hulls[i]
             box = inboxes[i]
             mx, my, myaw = hullsim.observe(h, hp, rng)
-            fix = HullFix(t, mx, my, myaw, h.speed_m_s)
+            # ground velocity: through the water along the heading, plus the drift
+            gvx = h.speed_m_s * math.cos(h.yaw_rad) + hp.current_north_m_s + hp.wind_drift_north_m_s
+            gvy = h.speed_m_s * math.sin(h.yaw_rad) + hp.current_east_m_s + hp.wind_drift_east_m_s
+            fix = HullFix(t, mx, my, myaw, math.hypot(gvx, gvy), gvx, gvy)
             states, rx = box.neighbour_lists()
             nodes[i], out = node_step(nodes[i], node_cfgs[i], t, dt, fix, box.broadcast, box.broadcast_rx_s,
                                       box.formations, states, rx)

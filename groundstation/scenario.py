@@ -21,6 +21,8 @@ from groundstation.reference import CirclePath, GoalPath, LinePath, Path, Refere
 from groundstation.station import FormationParams, GsConfig
 from onboard.config import ONBOARD_GROUPS, LinkParams
 from onboard.config import PAPER_OVERRIDES as ONBOARD_PAPER_OVERRIDES
+from onboard.drift import DriftParams
+from onboard.fix_filter import FixFilterParams
 from onboard.hull_safety import SafetyParams
 from onboard.node import NodeConfig, NodeParams
 from onboard.tracking import TrackingParams
@@ -88,6 +90,8 @@ class Params:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     node: NodeParams = field(default_factory=NodeParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    drift: DriftParams = field(default_factory=DriftParams)
+    fix_filter: FixFilterParams = field(default_factory=FixFilterParams)
     link: LinkParams = field(default_factory=LinkParams)
     reference: ReferenceParams = field(default_factory=ReferenceParams)
     formation: FormationParams = field(default_factory=FormationParams)
@@ -127,7 +131,7 @@ class Scenario:
 
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params
-        return NodeConfig(slot, p.vessel, p.leader, p.tracking, p.node, p.safety, self.geofence)
+        return NodeConfig(slot, p.vessel, p.leader, p.tracking, p.node, p.safety, p.drift, p.fix_filter, self.geofence)
 
     def onboard_document(self, vessel: int, vehicle: str, fleet: str, key_file: str | None = None) -> dict[str, Any]:
         """The onboard config file for one vessel of this scenario (the onboard groups of params)."""

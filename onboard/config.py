@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 
+from onboard.drift import DriftParams
+from onboard.fix_filter import FixFilterParams
 from onboard.hull_safety import SafetyParams
 from onboard.node import NodeConfig, NodeParams
 from onboard.tracking import TrackingParams
@@ -46,6 +48,8 @@ PAPER_OVERRIDES: Mapping[str, Mapping[str, Any]] = {
     "leader": {"accel_feedforward": False, "hull_repulsion": False, "leash_m": 0.0, "vortex": 0.0},
     "tracking": {"velocity_feedforward": False, "yaw_rate_feedforward": False},
     "safety": {"enabled": False},
+    "drift": {"enabled": False},
+    "fix_filter": {"enabled": False},
 }
 
 ONBOARD_GROUPS: Mapping[str, type] = {
@@ -54,6 +58,8 @@ ONBOARD_GROUPS: Mapping[str, type] = {
     "tracking": TrackingParams,
     "node": NodeParams,
     "safety": SafetyParams,
+    "drift": DriftParams,
+    "fix_filter": FixFilterParams,
     "link": LinkParams,
 }
 
@@ -107,7 +113,8 @@ def parse_onboard(data: Any, source: str) -> OnboardConfig:
         if k not in ONBOARD_GROUPS:
             raise ConfigError(source, f"params.{k}", f"unknown parameter group (allowed: {', '.join(ONBOARD_GROUPS)})")
     g = {name: build_group(name, cls, raw.get(name), setting, source) for name, cls in ONBOARD_GROUPS.items()}
-    node = NodeConfig(vessel, g["vessel"], g["leader"], g["tracking"], g["node"], g["safety"],
+    node = NodeConfig(vessel, g["vessel"], g["leader"], g["tracking"], g["node"], g["safety"], g["drift"],
+                      g["fix_filter"],
                       parse_geofence(data.get("geofence"), source))
     return OnboardConfig(source, vessel, conns["vehicle"], conns["fleet"], setting, node, g["link"], key_file)
 

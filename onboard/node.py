@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
+from onboard.drift import ZERO_DRIFT, DriftParams, DriftState, drift_update
+from onboard.fix_filter import FixFilterParams, FixFilterState, estimate_at, filter_step
 from onboard.hull_safety import SafetyParams, limit_speed
 from onboard.tracking import ZERO_COMMAND, TrackCommand, TrackingParams, TrackingState, TrackTarget, track
 from onboard.virtual_leader import LeaderParams, LeaderState, leader_step
@@ -40,17 +42,35 @@ class NodeParams:
     neighbour_stale_s: float = param(1.0, "s", 0.1, 60.0, "a neighbour's state older than this is stale: kept clear of as a growing obstacle")
     neighbour_growth_m_s: float = param(0.5, "m/s", 0.0, 10.0, "how fast a stale neighbour's keep-clear circle grows")
     neighbour_max_growth_m: float = param(10.0, "m", 0.0, 100.0, "largest growth of a stale neighbour's keep-clear circle")
+    failsafe_mode: str = param("loiter", "-", None, None,
+                               "the autopilot mode of every stop (hold, abort, done, fence, ground station lost): "
+                               "loiter holds station against the current, hold stops the motors and drifts",
+                               choices=("loiter", "hold"))
 
 
 @dataclass(frozen=True)
 class HullFix:
-    """The vessel's own position in the fleet frame and when it was measured (local clock)."""
+    """The vessel's own position in the fleet frame and when it was measured (local clock).
+
+    yaw_rad is the heading (where the bow points, from the compass); vx/vy the
+    ground velocity (GNSS, fleet frame).  Under a current or in a turn they point
+    different ways.  Without a ground velocity (NaN) it is taken as speed along
+    the heading.
+    """
 
     time_s: float
     x_m: float
     y_m: float
     yaw_rad: float
     speed_m_s: float
+    vx_m_s: float = math.nan
+    vy_m_s: float = math.nan
+
+    def ground_velocity(self) -> tuple[float, float]:
+        """Ground velocity (north, east) in m/s."""
+        if math.isfinite(self.vx_m_s) and math.isfinite(self.vy_m_s):
+            return self.vx_m_s, self.vy_m_s
+        return self.speed_m_s * math.cos(self.yaw_rad), self.speed_m_s * math.sin(self.yaw_rad)
 
 
 @dataclass(frozen=True)
@@ -63,6 +83,8 @@ class NodeConfig:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     node: NodeParams = field(default_factory=NodeParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    drift: DriftParams = field(default_factory=DriftParams)
+    fix_filter: FixFilterParams = field(default_factory=FixFilterParams)
     geofence: tuple[tuple[float, float], ...] | None = None   # polygon, fleet frame (m); None = no fence
 
 
@@ -73,6 +95,8 @@ class NodeState:
     leader: LeaderState | None = None
     tracking: TrackingState = TrackingState()
     target_xy: tuple[float, float] | None = None   # last structure point (for status)
+    drift: DriftState = ZERO_DRIFT                  # estimated drift of current and wind (fleet frame)
+    fix_filter: FixFilterState | None = None         # the filtered own fix
 
 
 @dataclass(frozen=True)
@@ -146,12 +170,20 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
         # nothing to steer by: stop commanding, forget the leader (re-seed later)
         msg = VesselState(now_s, cfg.vessel, slot_i, math.nan, math.nan, 0.0, 0.0, math.nan, math.nan,
                           math.nan, 0.0, int(health), version)
+        # the drift estimate is reset too: it was learnt against a fix we no longer have
         return NodeState(None, TrackingState(0.0, -1), None), NodeOutput(ZERO_COMMAND, msg, False)
 
-    hx, hy = fix.x_m, fix.y_m
-    hvx = fix.speed_m_s * math.cos(fix.yaw_rad)
-    hvy = fix.speed_m_s * math.sin(fix.yaw_rad)
-    if cfg.geofence is not None and not inside_polygon(fix.x_m, fix.y_m, cfg.geofence):
+    hvx, hvy = fix.ground_velocity()
+    if not finite(hvx, hvy):
+        hvx, hvy = 0.0, 0.0
+        health |= Health.BAD_INPUT
+    ff: FixFilterState | None = None
+    if cfg.fix_filter.enabled:
+        ff = filter_step(state.fix_filter, fix.time_s, fix.x_m, fix.y_m, hvx, hvy, cfg.fix_filter)
+        hx, hy, hvx, hvy = estimate_at(ff, now_s)
+    else:
+        hx, hy = fix.x_m, fix.y_m
+    if cfg.geofence is not None and not inside_polygon(hx, hy, cfg.geofence):
         health |= Health.OUTSIDE_FENCE
     active = (bc_ok and shape is not None and mission == MissionState.RUNNING
               and not health & Health.OUTSIDE_FENCE)
@@ -159,7 +191,9 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
         leader = LeaderState(hx, hy, hvx, hvy)
         msg = VesselState(now_s, cfg.vessel, slot_i, hx, hy, hvx, hvy, hx, hy, fix.yaw_rad, fix.speed_m_s,
                           int(health), version)
-        return NodeState(leader, TrackingState(0.0, int(mission)), None), NodeOutput(ZERO_COMMAND, msg, False)
+        # the water did not change: keep the drift estimate for the resume
+        return (NodeState(leader, TrackingState(0.0, int(mission)), None, state.drift, ff),
+                NodeOutput(ZERO_COMMAND, msg, False))
 
     frame = advance_frame(broadcast.frame, now_s - broadcast_rx_s)
     target = slot_target(frame, shape.slots[slot_i])
@@ -212,13 +246,17 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     heading = math.atan2(leader.vy_m_s, leader.vx_m_s) if speed > 0.05 else frame.heading_rad
     # track where the leader is now (the hull's pose is of now), moving as it will over this tick
     tt = TrackTarget(now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s, leader.ax_m_s2, leader.ay_m_s2, heading)
-    tstate, cmd = track(state.tracking, hx, hy, fix.yaw_rad, tt, int(mission), cfg.limits, cfg.tracking, dt_s)
+    drift = state.drift if cfg.drift.enabled else ZERO_DRIFT
+    tstate, cmd = track(state.tracking, hx, hy, fix.yaw_rad, tt, int(mission), cfg.limits, cfg.tracking, dt_s,
+                        drift.x_m_s, drift.y_m_s)
     safe_speed = limit_speed(cmd.speed_m_s, hx, hy, fix.yaw_rad, n_motion, cfg.safety)
     if safe_speed != cmd.speed_m_s:
         cmd = TrackCommand(safe_speed, cmd.yaw_rate_rad_s, cmd.saturated)
     if cmd.saturated:
         health |= Health.SATURATED
+    drift = drift_update(drift, now.x_m - hx, now.y_m - hy, speed, math.hypot(leader.ax_m_s2, leader.ay_m_s2),
+                         cmd.saturated, cfg.drift, dt_s)
     msg = VesselState(now_s, cfg.vessel, slot_i, now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s,
                       hx, hy, fix.yaw_rad, fix.speed_m_s, int(health), version,
                       target.x_m, target.y_m, cmd.speed_m_s, cmd.yaw_rate_rad_s)
-    return NodeState(leader, tstate, (target.x_m, target.y_m)), NodeOutput(cmd, msg, True)
+    return NodeState(leader, tstate, (target.x_m, target.y_m), drift, ff), NodeOutput(cmd, msg, True)

@@ -17,7 +17,8 @@ from typing import Callable
 
 from onboard.inbox import VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS, FleetInbox
 from onboard.node import NodeConfig, NodeState, node_step
-from onboard.vehicle import MODE_GUIDED, MODE_HOLD, MODE_NAMES, VehicleLink
+from onboard.modes import FAILSAFE_MODES, MODE_GUIDED, wanted_mode
+from onboard.vehicle import MODE_NAMES, VehicleLink
 from usv_common.clock import Clock
 from usv_common.mavlink.codec import FleetCodec
 from usv_common.mavlink.fleet_link import FleetSocket
@@ -124,21 +125,13 @@ class Onboard:
         mission = self._mission(now)
         if mission == MissionState.ABORTED and not self.counters.aborted:
             self.counters.aborted = True
-            log.warning("mission aborted by the ground station: holding, and never moving again")
+            log.warning("mission aborted by the ground station: stopping (%s), and never moving again",
+                        self.cfg.node.failsafe_mode.upper())
         if mission != self._last_mission:
             log.info("mission state %s", "stale broadcast" if mission is None else mission.name)
             self._last_mission = mission
-        if self.counters.aborted or self.state_health & Health.OUTSIDE_FENCE:
-            want = MODE_HOLD
-        elif mission == MissionState.RUNNING:
-            want = MODE_GUIDED
-        elif mission is None:
-            # broadcast stale: hold if we had been moving, otherwise leave the vehicle alone
-            want = MODE_HOLD if v.mode == MODE_GUIDED else None
-        elif mission == MissionState.IDLE:
-            want = None
-        else:
-            want = MODE_HOLD
+        want = wanted_mode(mission, self.counters.aborted, bool(self.state_health & Health.OUTSIDE_FENCE), v.mode,
+                           FAILSAFE_MODES[self.cfg.node.failsafe_mode])
         self.want_mode = want
         if want is not None and v.sysid is not None and now >= self._next_mode_s:
             if v.mode != want:

@@ -9,7 +9,9 @@ d = u_leader + K_rho (p_leader - p_hull); the speed is d's component along the
 heading and the heading target is d's direction.  On a straight line at rest
 error this is eq. (24)-(25) plus the leader's velocity fed forward, which
 removes the trail of U / K_rho (note 2).  The leader's path turn rate is fed
-forward to the turn command.
+forward to the turn command.  The estimated drift of current and wind
+(onboard.drift) is taken off d, so d is what the hull must do through the
+water; its heading then crabs into a cross current.
 
 Both settings: anti-windup (conditional integration while the turn command
 saturates, and the integral term bounded), heading target falling back to
@@ -75,10 +77,16 @@ _V_EPS_M_S = 0.05  # below this a velocity has no usable direction
 
 
 def track(state: TrackingState, x_m: float, y_m: float, yaw_rad: float, target: TrackTarget,
-          mode: int, limits: VesselLimits, params: TrackingParams, dt_s: float) -> tuple[TrackingState, TrackCommand]:
-    """One controller step from the hull pose (x, y, yaw) toward the target."""
+          mode: int, limits: VesselLimits, params: TrackingParams, dt_s: float,
+          drift_x_m_s: float = 0.0, drift_y_m_s: float = 0.0) -> tuple[TrackingState, TrackCommand]:
+    """One controller step from the hull pose (x, y, yaw) toward the target.
+
+    drift_*: the estimated ground velocity the water and wind add (onboard.drift), removed from
+    what is asked of the hull (default setting only: the paper's law has no velocity to correct).
+    """
     if not finite(x_m, y_m, yaw_rad, target.x_m, target.y_m, target.vx_m_s, target.vy_m_s,
-                  target.ax_m_s2, target.ay_m_s2, target.heading_rad, dt_s) or dt_s <= 0.0:
+                  target.ax_m_s2, target.ay_m_s2, target.heading_rad, dt_s, drift_x_m_s, drift_y_m_s) \
+            or dt_s <= 0.0:
         return TrackingState(0.0, mode), ZERO_COMMAND
     integral = state.integral_rad_s if state.mode == mode else 0.0
     ex = target.x_m - x_m
@@ -87,10 +95,11 @@ def track(state: TrackingState, x_m: float, y_m: float, yaw_rad: float, target: 
     ch, sh = math.cos(yaw_rad), math.sin(yaw_rad)
     ff_rate = 0.0
     if params.velocity_feedforward:
-        dx = target.vx_m_s + params.k_rho * ex
-        dy = target.vy_m_s + params.k_rho * ey
+        # the ground velocity wanted, less what the water and wind give for free
+        dx = target.vx_m_s + params.k_rho * ex - drift_x_m_s
+        dy = target.vy_m_s + params.k_rho * ey - drift_y_m_s
         speed = dx * ch + dy * sh
-        if math.hypot(dx, dy) > _V_EPS_M_S and rho + math.hypot(target.vx_m_s, target.vy_m_s) > 1e-9:
+        if math.hypot(dx, dy) > _V_EPS_M_S:
             want = math.atan2(dy, dx)
         else:
             want = target.heading_rad

@@ -5,7 +5,9 @@ mode and arming, MAV_CMD_DO_SET_MODE and MAV_CMD_COMPONENT_ARM_DISARM,
 MAV_CMD_SET_MESSAGE_INTERVAL for telemetry rates, and
 SET_POSITION_TARGET_LOCAL_NED with type_mask 1511 in MAV_FRAME_BODY_NED for
 forward speed and turn rate.  GLOBAL_POSITION_INT and ATTITUDE give the fix,
-converted to the fleet frame about the formation origin.
+converted to the fleet frame about the formation origin: GLOBAL_POSITION_INT's
+vx, vy are the ground velocity and ATTITUDE's yaw the heading, kept apart
+(under a current they differ).
 """
 from __future__ import annotations
 
@@ -43,6 +45,8 @@ class VehicleView:
     lat_deg: float = math.nan
     lon_deg: float = math.nan
     speed_m_s: float = math.nan
+    vn_m_s: float = math.nan          # ground velocity (GLOBAL_POSITION_INT vx, vy), north and east
+    ve_m_s: float = math.nan
     gpi_rx_s: float = -math.inf
     yaw_rad: float = math.nan
     attitude_rx_s: float = -math.inf
@@ -56,7 +60,8 @@ class VehicleView:
         if not all(math.isfinite(v) for v in (self.lat_deg, self.lon_deg, self.yaw_rad, self.speed_m_s)):
             return None
         x, y = origin.to_local(self.lat_deg, self.lon_deg)
-        return HullFix(min(self.gpi_rx_s, self.attitude_rx_s), x, y, self.yaw_rad, self.speed_m_s)
+        return HullFix(min(self.gpi_rx_s, self.attitude_rx_s), x, y, self.yaw_rad, self.speed_m_s,
+                       self.vn_m_s, self.ve_m_s)
 
 
 class VehicleLink:
@@ -154,7 +159,8 @@ class VehicleLink:
             return
         v = self.view
         v.lat_deg, v.lon_deg = lat, lon
-        v.speed_m_s = math.hypot(m.vx, m.vy) * 0.01
+        v.vn_m_s, v.ve_m_s = m.vx * 0.01, m.vy * 0.01
+        v.speed_m_s = math.hypot(v.vn_m_s, v.ve_m_s)
         v.gpi_rx_s = now_s
 
     def _on_attitude(self, m: Any, now_s: float) -> None:
