@@ -168,22 +168,26 @@ def _simulate_compare(sc: Any, args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from groundstation.lockstep import simulate
-    from groundstation.metrics import compute_metrics
     from groundstation.scenario import load_scenario
+    from groundstation.sweep import Job, run_jobs
 
     sc = load_scenario(args.scenario, args.setting)
     if sc.compare is not None:
         return _simulate_compare(sc, args)
+    if args.jobs is not None and args.jobs < 1:
+        print(f"usv-gs simulate: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return EXIT_USAGE
     seeds = args.seeds if args.seeds is not None else [args.seed if args.seed is not None else sc.seed]
-    runs = []
-    last_record = None
-    for k, seed in enumerate(seeds):
-        last_record = simulate(sc, seed)
-        m = compute_metrics(last_record)
-        runs.append(m)
-        if len(seeds) > 1 and not args.quiet:
-            print(f"[{k + 1}/{len(seeds)}] seed {seed}: min separation {_fmt(m['min_separation_m'], 'm', 2)}, "
+
+    def progress(k: int, total: int, m: dict[str, Any]) -> None:
+        if total > 1 and not args.quiet:
+            print(f"[{k}/{total}] seed {m['seed']}: min separation {_fmt(m['min_separation_m'], 'm', 2)}, "
                   f"formed {_fmt(m['time_to_form_s'], 's', 1)}", file=sys.stderr, flush=True)
+
+    runs = run_jobs([Job(args.scenario, s, args.setting) for s in seeds], args.jobs, progress)
+    for m in runs:
+        m.pop("tag", None)
+        m.pop("saturated_share", None)
     result = runs[0] if len(runs) == 1 else aggregate(runs)
     for line in summary_lines(result):
         print(line)
@@ -191,7 +195,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         from groundstation.plots import plot_run
-        for p in plot_run(last_record, Path(args.plot), prefix=f"{sc.name}_"):
+        for p in plot_run(simulate(sc, seeds[-1]), Path(args.plot), prefix=f"{sc.name}_"):
             print(f"  wrote {p}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
@@ -580,6 +584,8 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--seed", type=int, default=None, help="seed of the random start (default: the file's seed)")
     g.add_argument("--seeds", type=_parse_seeds, default=None, metavar="A-B",
                    help="sweep seeds A..B inclusive; prints progress, reports the worst case")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="run a sweep on N processes (default: every core); the same result as one process")
     p.add_argument("--setting", choices=("default", "paper"), default=None,
                    help="override the file's setting: 'paper' follows the text literally (default: the file's)")
     p.add_argument("--json", metavar="FILE", default=None, help="write the metrics as JSON to FILE")
