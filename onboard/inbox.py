@@ -59,6 +59,7 @@ class FleetInbox:
         for kind in GCS_TO_VEHICLE:
             self._handlers[kind] = self._on_for_vehicle
         self.to_vehicle: list[Any] = []
+        self.release_requested = False   # the ground station handed an overridden vehicle back
 
     @property
     def formations(self) -> dict[int, ShapeAnnouncement]:

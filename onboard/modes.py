@@ -10,8 +10,19 @@ Every stop (hold, abort, done, fence, lost ground station) goes to the
 failsafe mode: LOITER by default, since on an ArduPilot boat HOLD stops the
 motors and a held fleet in a current drifts, into each other or onto an
 obstacle; LOITER holds station within LOIT_RADIUS against the water.
+
+The operator's authority (after ArduPilot's companion-computer convention):
+once this process commands the vehicle, a mode change or a disarm it did not
+make, or an operator's mode, arm or manual-control request relayed from a
+GCS, is a takeover.  From then on this process sends nothing to the vehicle
+and never switches it back by itself; the operator hands it back by setting
+GUIDED again, or with `usv-gs release N`.
 """
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
 
 from usv_common.messages import MissionState
 
@@ -32,3 +43,96 @@ def wanted_mode(mission: MissionState | None, aborted: bool, outside_fence: bool
     if mission == MissionState.IDLE:
         return None
     return failsafe_mode
+
+
+# ---------------------------------------------------------------- the operator's authority
+@dataclass(frozen=True)
+class Authority:
+    """Who has the vehicle: this process, or (after a takeover) the operator.
+
+    engaged: this process has had the vehicle in a mode it asked for (it
+    commands it); before that, the operator's mode changes are just the
+    boat's state.  override: an operator (or the autopilot itself) changed the
+    mode or disarmed; this process commands nothing until handed back.
+    """
+
+    engaged: bool = False
+    override: bool = False
+    last_mode: int | None = None
+    last_armed: bool = False
+    requested_mode: int | None = None
+    reason: str = ""
+
+
+def request(a: Authority, mode: int) -> Authority:
+    """This process is about to ask for `mode`."""
+    return replace(a, requested_mode=mode)
+
+
+def authority_step(a: Authority, vehicle_mode: int | None, vehicle_armed: bool,
+                   operator_request: str | None = None) -> tuple[Authority, str | None]:
+    """Update from what the vehicle reports (and an operator request seen on the relay).
+
+    Returns the new authority and an event text when it changed hands:
+    "takeover: ..." or "handed back: ...".
+    """
+    if vehicle_mode is None:
+        return a, None
+    event: str | None = None
+    changed = a.last_mode is not None and vehicle_mode != a.last_mode
+    disarmed = a.last_armed and not vehicle_armed
+    if a.override:
+        if changed and vehicle_mode == MODE_GUIDED:
+            a = replace(a, override=False, engaged=False, requested_mode=None, reason="")
+            event = "handed back: the operator set GUIDED"
+    elif a.engaged:
+        if operator_request is not None:
+            event = f"takeover: {operator_request}"
+        elif changed and vehicle_mode != a.requested_mode:
+            event = f"takeover: mode changed to {mode_name(vehicle_mode)} by someone else"
+        elif disarmed:
+            event = "takeover: disarmed by someone else"
+        if event is not None:
+            a = replace(a, override=True, reason=event[len("takeover: "):])
+    elif a.requested_mode is not None and vehicle_mode == a.requested_mode:
+        a = replace(a, engaged=True)
+    return replace(a, last_mode=vehicle_mode, last_armed=vehicle_armed), event
+
+
+def release(a: Authority) -> Authority:
+    """The ground station's operator hands the vehicle back (usv-gs release)."""
+    return replace(a, override=False, engaged=False, requested_mode=None, reason="")
+
+
+MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL", 15: "GUIDED",
+              16: "INITIALISING"}
+
+
+def mode_name(mode: int | None) -> str:
+    return "?" if mode is None else MODE_NAMES.get(mode, str(mode))
+
+
+_CMD_DO_SET_MODE, _CMD_ARM_DISARM = 176, 400   # MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM
+
+
+def operator_request(msg: Any) -> str | None:
+    """What an operator's message relayed to the vehicle takes away from this process, or None.
+
+    A mode other than GUIDED, a disarm, or manual control is a takeover; asking
+    for GUIDED or arming is not (it hands back, or changes nothing).
+    """
+    kind = msg.get_type()
+    if kind in ("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"):
+        return f"manual control ({kind}) from a GCS"
+    if kind == "SET_MODE":
+        mode = int(msg.custom_mode)
+        return None if mode == MODE_GUIDED else f"a GCS asked for {mode_name(mode)}"
+    if kind in ("COMMAND_LONG", "COMMAND_INT"):
+        cmd = int(msg.command)
+        if cmd == _CMD_DO_SET_MODE:
+            p2 = msg.param2
+            mode = int(p2) if math.isfinite(p2) else -1
+            return None if mode == MODE_GUIDED else f"a GCS asked for {mode_name(mode)}"
+        if cmd == _CMD_ARM_DISARM and math.isfinite(msg.param1) and msg.param1 == 0.0:
+            return "a GCS disarmed the vehicle"
+    return None

@@ -138,14 +138,19 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
               fix: HullFix | None,
               broadcast: StructureBroadcast | None, broadcast_rx_s: float,
               formations: Mapping[int, ShapeAnnouncement],
-              neighbours: Sequence[VesselState], neighbours_rx_s: Sequence[float]) -> tuple[NodeState, NodeOutput]:
+              neighbours: Sequence[VesselState], neighbours_rx_s: Sequence[float],
+              override: bool = False) -> tuple[NodeState, NodeOutput]:
     """Advance the node by one tick of dt at local time now_s.
+
+    override: an operator has taken the vehicle (onboard.modes): the node does
+    not steer (zero command, leader on the hull, so a hand-back rejoins without
+    a jump) and reports the OVERRIDE health bit; its hull is still published.
 
     formations: the shape announcements this vessel knows, by version.
     neighbours / neighbours_rx_s: the latest state of each other vessel and the
     local time it arrived (this vessel's own state is skipped if present).
     """
-    health = 0
+    health = int(Health.OVERRIDE) if override else 0
     fix_ok = (fix is not None and finite(fix.x_m, fix.y_m, fix.yaw_rad, fix.speed_m_s, fix.time_s)
               and now_s - fix.time_s <= cfg.node.fix_timeout_s)
     if not fix_ok:
@@ -186,7 +191,7 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     if cfg.geofence is not None and not inside_polygon(hx, hy, cfg.geofence):
         health |= Health.OUTSIDE_FENCE
     active = (bc_ok and shape is not None and mission == MissionState.RUNNING
-              and not health & Health.OUTSIDE_FENCE)
+              and not health & (Health.OUTSIDE_FENCE | Health.OVERRIDE))
     if not active or broadcast is None or shape is None:
         leader = LeaderState(hx, hy, hvx, hvy)
         msg = VesselState(now_s, cfg.vessel, slot_i, hx, hy, hvx, hvy, hx, hy, fix.yaw_rad, fix.speed_m_s,

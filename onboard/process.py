@@ -17,7 +17,8 @@ from typing import Callable
 
 from onboard.inbox import VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS, FleetInbox
 from onboard.node import NodeConfig, NodeState, node_step
-from onboard.modes import FAILSAFE_MODES, MODE_GUIDED, wanted_mode
+from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, Authority, authority_step, operator_request, release,
+                           request, wanted_mode)
 from onboard.vehicle import MODE_NAMES, VehicleLink
 from usv_common.clock import Clock
 from usv_common.mavlink.codec import FleetCodec
@@ -76,6 +77,8 @@ class Onboard:
         self._last_mission: MissionState | None = None
         self.want_mode: int | None = None
         self.state_health = 0
+        self.auth = Authority()
+        self._operator_asked: str | None = None   # an operator's takeover request seen on the relay this tick
 
     # ------------------------------------------------------------ loop
     def run(self, duration_s: float | None = None, should_stop: Callable[[], bool] = lambda: False) -> None:
@@ -95,14 +98,28 @@ class Onboard:
             self.fleet.send(reply)
         self.inbox.outbox.clear()
         for req in self.inbox.to_vehicle:
+            asked = operator_request(req)
+            if asked is not None:
+                self._operator_asked = asked
             self.vehicle._send(req)   # a GCS's request, relayed to the autopilot under our own system id
         self.inbox.to_vehicle.clear()
+        if self.inbox.release_requested:
+            self.inbox.release_requested = False
+            if self.auth.override:
+                self.auth = release(self.auth)
+                self._announce("handed back by the ground station (usv-gs release)")
         self._housekeeping(now)
+        v = self.vehicle.view
+        self.auth, event = authority_step(self.auth, v.mode, v.armed, self._operator_asked)
+        self._operator_asked = None
+        if event is not None:
+            self._announce(event)
 
         fix = self.vehicle.view.fix(self.inbox.origin, now)
         states, rx = self.inbox.neighbour_lists()
         self.state, out = node_step(self.state, self.cfg, now, dt, fix, self.inbox.broadcast,
-                                    self.inbox.broadcast_rx_s, self.inbox.formations, states, rx)
+                                    self.inbox.broadcast_rx_s, self.inbox.formations, states, rx,
+                                    override=self.auth.override)
         if out.state_msg.health & Health.OUTSIDE_FENCE and not self.state_health & Health.OUTSIDE_FENCE:
             log.error("vessel %d is outside the geofence: holding", self.cfg.vessel)
         self.state_health = out.state_msg.health
@@ -132,9 +149,14 @@ class Onboard:
             self._last_mission = mission
         want = wanted_mode(mission, self.counters.aborted, bool(self.state_health & Health.OUTSIDE_FENCE), v.mode,
                            FAILSAFE_MODES[self.cfg.node.failsafe_mode])
+        if self.auth.override:
+            # the operator has the vehicle: ask for nothing, send nothing, until handed back
+            self.want_mode = None
+            return
         self.want_mode = want
         if want is not None and v.sysid is not None and now >= self._next_mode_s:
             if v.mode != want:
+                self.auth = request(self.auth, want)
                 self.vehicle.set_mode(want)
                 self.counters.mode_requests += 1
                 self._next_mode_s = now + MODE_RETRY_S
@@ -152,6 +174,18 @@ class Onboard:
             c.last_cmd = (speed, yaw_rate)
             c.max_cmd_speed_m_s = max(c.max_cmd_speed_m_s, speed)
             c.max_cmd_yaw_rate_rad_s = max(c.max_cmd_yaw_rate_rad_s, abs(yaw_rate))
+
+    def _announce(self, event: str) -> None:
+        """A change of hands: a log line, and a STATUSTEXT for the GCS and the ground station."""
+        text = f"USV{self.cfg.vessel + 1}: {event}"
+        log.warning("vessel %d: %s", self.cfg.vessel, event)
+        self.counters.extra["authority_events"] = self.counters.extra.get("authority_events", 0) + 1
+        severity = 4 if event.startswith("takeover") else 6   # MAV_SEVERITY_WARNING / INFO
+        try:
+            self.fleet.send(self.codec.pack(self.codec.mod.MAVLink_statustext_message(
+                severity, text[:50].encode("ascii", "replace"))))
+        except Exception as exc:  # never let a report kill the loop
+            log.debug("statustext: %r", exc)
 
     def _relay_to_gcs(self, now: float, msgs: list) -> None:
         """Relay the autopilot's telemetry for the ground control station, rate-limited per type."""

@@ -150,3 +150,12 @@ def test_outside_the_geofence_is_held_and_reported():
     assert out.command.speed_m_s == 0.0 and not out.active and out.state_msg.health & Health.OUTSIDE_FENCE
     _, out = step(b=bc(), cfg=cfg, f=HullFix(0.0, 0.0, 0.0, 0.0, 0.0))
     assert out.active and not out.state_msg.health & Health.OUTSIDE_FENCE
+
+
+def test_override_does_not_steer_and_reports_it():
+    st, out = node_step(NodeState(), CFG, 0.0, 0.05, HullFix(0.0, 3.0, 4.0, 0.0, 0.0), bc(), 0.0, SHAPES, [], [],
+                        override=True)
+    assert not out.active and out.command.speed_m_s == 0.0 and out.command.yaw_rate_rad_s == 0.0
+    assert out.state_msg.health & Health.OVERRIDE
+    assert (out.state_msg.hull_x_m, out.state_msg.hull_y_m) == (3.0, 4.0)
+    assert (st.leader.x_m, st.leader.y_m) == (3.0, 4.0)

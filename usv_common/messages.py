@@ -36,6 +36,7 @@ class Health(IntEnum):
     NO_SHAPE = 8           # the shape of the broadcast's version is not known yet
     SATURATED = 16         # the command hit a vessel limit
     OUTSIDE_FENCE = 32     # the hull is outside the mission's geofence: held
+    OVERRIDE = 64          # an operator took the vehicle (mode change, disarm, manual control): not commanded
 
 
 @dataclass(frozen=True)
