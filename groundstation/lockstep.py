@@ -157,10 +157,12 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
             h = hulls[i]
             box = inboxes[i]
             mx, my, myaw = hullsim.observe(h, hp, rng)
+            # ground velocity (GNSS) apart from heading (compass): under a current they differ
+            vn, ve = plant.ground_velocity(h, cur, hp)
             if not ideal_sensors:
-                sensor_states[i], (mx, my, myaw, _vn, _ve) = sensors.sense(
-                    sensor_states[i], mx, my, myaw, 0.0, 0.0, hp, sensor_rngs[i], dt)
-            fix = HullFix(t, mx, my, myaw, h.speed_m_s)
+                sensor_states[i], (mx, my, myaw, vn, ve) = sensors.sense(
+                    sensor_states[i], mx, my, myaw, vn, ve, hp, sensor_rngs[i], dt)
+            fix = HullFix(t, mx, my, myaw, math.hypot(vn, ve), vn, ve)
             states, rx = box.neighbour_lists()
             nodes[i], out = node_step(nodes[i], node_cfgs[i], t, dt, fix, box.broadcast, box.broadcast_rx_s,
                                       box.formations, states, rx)
