@@ -19,7 +19,7 @@ import numpy as np
 from groundstation.dwa import DwaParams
 from groundstation.reference import CirclePath, GoalPath, LinePath, Path, ReferenceParams, WaypointPath
 from groundstation.station import FormationParams, GsConfig
-from onboard.config import ONBOARD_GROUPS, LinkParams
+from onboard.config import MAX_VESSELS, ONBOARD_GROUPS, LinkParams
 from onboard.config import PAPER_OVERRIDES as ONBOARD_PAPER_OVERRIDES
 from onboard.hull_safety import SafetyParams
 from onboard.node import NodeConfig, NodeParams
@@ -28,13 +28,15 @@ from onboard.virtual_leader import LeaderParams
 from sim_vehicle.hull import HullParams
 from usv_common.errors import ConfigError, FormationError
 from usv_common.geo import Origin
-from usv_common.params import build, read_yaml
+from usv_common.params import brief, build, read_yaml
 from usv_common.vessel import VesselLimits
 from usv_common.virtual_structure import Shape, check_scale, check_shape
 
 SETTINGS = ("default", "paper")
 # ArduPilot SITL's default home (CMAC, Canberra): lat, lon (deg), alt (m AMSL)
 DEFAULT_ORIGIN = (-35.363261, 149.165230, 584.0)
+# The DWA scores every obstacle for every sampled command each tick: far more than any real chart needs.
+MAX_OBSTACLES = 1000
 
 # What the paper setting changes: the text read literally (no feedforward, no hull safety).
 PAPER_OVERRIDES: Mapping[str, Mapping[str, Any]] = {
@@ -143,7 +145,7 @@ class Scenario:
     def with_setting(self, setting: str) -> "Scenario":
         """The same scenario under another setting (the file's overrides still apply on top)."""
         if setting not in SETTINGS:
-            raise ConfigError(self.source, "setting", f"expected one of {', '.join(SETTINGS)}, got {setting!r}")
+            raise ConfigError(self.source, "setting", f"expected one of {', '.join(SETTINGS)}, got {brief(setting)}")
         params = build_params(self.raw_params, setting, self.source)
         return dataclasses.replace(self, setting=setting, params=params)
 
@@ -202,11 +204,11 @@ class _Reader:
             return default
         v = self.data[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-            raise ConfigError(self.source, self._k(k), f"expected a finite number, got {v!r}")
+            raise ConfigError(self.source, self._k(k), f"expected a finite number, got {brief(v)}")
         v = float(v)
         if (lo is not None and v < lo) or (hi is not None and v > hi):
             rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-            raise ConfigError(self.source, self._k(k), f"{v!r} is out of range, allowed {rng}")
+            raise ConfigError(self.source, self._k(k), f"{brief(v)} is out of range, allowed {rng}")
         return v
 
     def integer(self, k: str, default: int | None = None, lo: int | None = None, hi: int | None = None) -> int:
@@ -216,9 +218,9 @@ class _Reader:
             return default
         v = self.data[k]
         if isinstance(v, bool) or not isinstance(v, int):
-            raise ConfigError(self.source, self._k(k), f"expected an integer, got {v!r}")
+            raise ConfigError(self.source, self._k(k), f"expected an integer, got {brief(v)}")
         if (lo is not None and v < lo) or (hi is not None and v > hi):
-            raise ConfigError(self.source, self._k(k), f"{v!r} is out of range, allowed [{lo}, {hi}]")
+            raise ConfigError(self.source, self._k(k), f"{brief(v)} is out of range, allowed [{lo}, {hi}]")
         return v
 
     def text(self, k: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
@@ -228,9 +230,9 @@ class _Reader:
             return default
         v = self.data[k]
         if not isinstance(v, str):
-            raise ConfigError(self.source, self._k(k), f"expected a string, got {v!r}")
+            raise ConfigError(self.source, self._k(k), f"expected a string, got {brief(v)}")
         if choices is not None and v not in choices:
-            raise ConfigError(self.source, self._k(k), f"expected one of {', '.join(choices)}, got {v!r}")
+            raise ConfigError(self.source, self._k(k), f"expected one of {', '.join(choices)}, got {brief(v)}")
         return v
 
     def point(self, k: str, default: tuple[float, float] | None = None) -> tuple[float, float]:
@@ -247,7 +249,7 @@ class _Reader:
 def _point(source: str, key: str, v: Any, n: int = 2) -> Any:
     if (not isinstance(v, (list, tuple)) or len(v) != n
             or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(float(c)) for c in v)):
-        raise ConfigError(source, key, f"expected a list of {n} finite numbers, got {v!r}")
+        raise ConfigError(source, key, f"expected a list of {n} finite numbers, got {brief(v)}")
     return tuple(float(c) for c in v)
 
 
@@ -290,7 +292,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     name = top.text("name", FsPath(source).stem)
     setting = setting or top.text("setting", "default", SETTINGS)
     if setting not in SETTINGS:
-        raise ConfigError(source, "setting", f"expected one of {', '.join(SETTINGS)}, got {setting!r}")
+        raise ConfigError(source, "setting", f"expected one of {', '.join(SETTINGS)}, got {brief(setting)}")
     raw_params = top.raw("params", {}) or {}
     params = build_params(raw_params, setting, source)
 
@@ -311,12 +313,15 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
         shapes[str(sname)] = shape
     shape_name = fr.text("shape", next(iter(shapes)))
     if shape_name not in shapes:
-        raise ConfigError(source, "formation.shape", f"unknown shape {shape_name!r} (known: {', '.join(shapes)})")
+        raise ConfigError(source, "formation.shape", f"unknown shape {brief(shape_name)} (known: {', '.join(shapes)})")
     n_slots = len(shapes[shape_name].slots)
+    if n_slots > MAX_VESSELS:
+        raise ConfigError(source, f"formation.shapes.{shape_name}",
+                          f"has {n_slots} slots, at most {MAX_VESSELS} vessels fit the fleet's system ids")
     for sname, sh in shapes.items():
         if len(sh.slots) != n_slots:
             raise ConfigError(source, f"formation.shapes.{sname}",
-                              f"has {len(sh.slots)} slots, shape {shape_name!r} has {n_slots}")
+                              f"has {len(sh.slots)} slots, shape {brief(shape_name)} has {n_slots}")
 
     def scale_ok(value: float, key: str) -> float:
         f = params.formation
@@ -329,9 +334,9 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     scale = scale_ok(fr.num("scale", 1.0), "formation.scale")
 
     vr = top.child("vessels", ("count", "start"))
-    count = vr.integer("count", n_slots, 1, 500)
+    count = vr.integer("count", n_slots, 1, MAX_VESSELS)   # system ids 1..MAX_VESSELS, below the GS's
     if count != n_slots:
-        raise ConfigError(source, "vessels.count", f"{count} vessels but shape {shape_name!r} has {n_slots} slots")
+        raise ConfigError(source, "vessels.count", f"{count} vessels but shape {brief(shape_name)} has {n_slots} slots")
     st = vr.child("start", ("poses", "random"))
     poses = None
     random_start = None
@@ -373,7 +378,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
         if ir.has("shape"):
             sname = ir.text("shape")
             if sname not in shapes:
-                raise ConfigError(source, f"{key}.shape", f"unknown shape {sname!r} (known: {', '.join(shapes)})")
+                raise ConfigError(source, f"{key}.shape", f"unknown shape {brief(sname)} (known: {', '.join(shapes)})")
             schedule.append(ScheduleItem(t, shape=sname))
         else:
             schedule.append(ScheduleItem(t, scale=scale_ok(ir.num("scale"), f"{key}.scale")))
@@ -381,6 +386,8 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     obs_raw = top.raw("obstacles", []) or []
     if not isinstance(obs_raw, list):
         raise ConfigError(source, "obstacles", "expected a list of {x_m, y_m, radius_m[, vx_m_s, vy_m_s]}")
+    if len(obs_raw) > MAX_OBSTACLES:
+        raise ConfigError(source, "obstacles", f"{len(obs_raw)} obstacles, at most {MAX_OBSTACLES} allowed")
     obs = []
     for i, item in enumerate(obs_raw):
         orr = _Reader(source, item, f"obstacles[{i}]", ("x_m", "y_m", "radius_m", "vx_m_s", "vy_m_s"))
@@ -403,7 +410,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
         cr = top.child("compare", ("use_route", "field_count", "radius_min_m", "radius_max_m"))
         use_route = cr.raw("use_route", False)
         if not isinstance(use_route, bool):
-            raise ConfigError(source, "compare.use_route", f"expected true or false, got {use_route!r}")
+            raise ConfigError(source, "compare.use_route", f"expected true or false, got {brief(use_route)}")
         lo = cr.num("radius_min_m", 1.0, 0.1, 50.0)
         compare = CompareSpec(use_route, cr.integer("field_count", 15, 0, 200), lo,
                               cr.num("radius_max_m", 3.0, lo, 50.0))

@@ -122,8 +122,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.speedup > 0:
         print("usv-onboard: --speedup must be > 0", file=sys.stderr)
         return EXIT_USAGE
-    vehicle = args.vehicle or cfg.vehicle
-    fleet = args.fleet or cfg.fleet
+    from onboard.config import FLEET_MODES, VEHICLE_MODES
+    from usv_common.connection import check_connection
+    try:
+        vehicle = check_connection(args.vehicle, "--vehicle", "", VEHICLE_MODES, serial=True).text \
+            if args.vehicle is not None else cfg.vehicle
+        fleet = check_connection(args.fleet, "--fleet", "", FLEET_MODES).text if args.fleet is not None else cfg.fleet
+    except ConfigError as exc:
+        print(f"usv-onboard: refused: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     log_file = args.log_dir / f"onboard-{cfg.vessel}.log" if args.log_dir else None
     setup_logging(args.verbose, args.quiet, log_file)
     if args.check:

@@ -18,14 +18,23 @@ from typing import Any, Mapping
 
 
 from onboard.hull_safety import SafetyParams
+from onboard.inbox import GS_SYSID
 from onboard.node import NodeConfig, NodeParams
 from onboard.tracking import TrackingParams
 from onboard.virtual_leader import LeaderParams
+from usv_common.connection import check_connection
 from usv_common.errors import ConfigError
-from usv_common.params import build, param, read_yaml
+from usv_common.params import brief, build, param, read_yaml
 from usv_common.vessel import VesselLimits
 
 SETTINGS = ("default", "paper")
+# Vessel v is MAVLink system v + 1 (a uint8); the ground station is GS_SYSID and the operator's
+# tools 254/255 are above it, so vessels are 0 .. GS_SYSID - 2 and a fleet has at most GS_SYSID - 1.
+MAX_VESSELS = GS_SYSID - 1
+MAX_VESSEL_INDEX = MAX_VESSELS - 1
+# The links the onboard process can open: the autopilot through pymavlink, the fleet through FleetSocket.
+VEHICLE_MODES = ("udpin", "udpout", "udp", "tcp", "tcpin")
+FLEET_MODES = ("udpout", "udpin")
 
 
 @dataclass(frozen=True)
@@ -86,20 +95,17 @@ def parse_onboard(data: Any, source: str) -> OnboardConfig:
         if k not in allowed:
             raise ConfigError(source, str(k), f"unknown key (allowed: {', '.join(allowed)})")
     vessel = data.get("vessel")
-    if isinstance(vessel, bool) or not isinstance(vessel, int) or not 0 <= vessel <= 253:
-        raise ConfigError(source, "vessel", f"expected an integer in [0, 253], got {vessel!r}")
-    conns = {}
-    for key in ("vehicle", "fleet"):
-        v = data.get(key)
-        if not isinstance(v, str) or not v:
-            raise ConfigError(source, key, f"expected a connection string, got {v!r}")
-        conns[key] = v
+    if isinstance(vessel, bool) or not isinstance(vessel, int) or not 0 <= vessel <= MAX_VESSEL_INDEX:
+        raise ConfigError(source, "vessel", f"expected an integer in [0, {MAX_VESSEL_INDEX}] (system id = vessel + 1; "
+                          f"{GS_SYSID} is the ground station's), got {brief(vessel)}")
+    conns = {"vehicle": check_connection(data.get("vehicle"), source, "vehicle", VEHICLE_MODES, serial=True).text,
+             "fleet": check_connection(data.get("fleet"), source, "fleet", FLEET_MODES).text}
     key_file = data.get("key_file")
     if key_file is not None and (not isinstance(key_file, str) or not key_file):
-        raise ConfigError(source, "key_file", f"expected the path of the fleet key file, got {key_file!r}")
+        raise ConfigError(source, "key_file", f"expected the path of the fleet key file, got {brief(key_file)}")
     setting = data.get("setting", "default")
     if setting not in SETTINGS:
-        raise ConfigError(source, "setting", f"expected one of {', '.join(SETTINGS)}, got {setting!r}")
+        raise ConfigError(source, "setting", f"expected one of {', '.join(SETTINGS)}, got {brief(setting)}")
     raw = data.get("params") or {}
     if not isinstance(raw, Mapping):
         raise ConfigError(source, "params", "expected a mapping of parameter groups")
@@ -122,7 +128,7 @@ def parse_geofence(raw: Any, source: str) -> tuple[tuple[float, float], ...] | N
     for i, p in enumerate(raw):
         if (not isinstance(p, (list, tuple)) or len(p) != 2
                 or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) for c in p)):
-            raise ConfigError(source, f"geofence[{i}]", f"expected [x_m, y_m] finite numbers, got {p!r}")
+            raise ConfigError(source, f"geofence[{i}]", f"expected [x_m, y_m] finite numbers, got {brief(p)}")
         pts.append((float(p[0]), float(p[1])))
     return tuple(pts)
 

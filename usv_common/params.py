@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 import typing
 from typing import Any, Mapping, TypeVar
 
@@ -64,29 +65,29 @@ def check_value(cls: type, name: str, value: Any, source: str, key: str) -> Any:
     typ = _field_types(cls)[name]
     if typ is bool:
         if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected true or false, got {value!r}")
+            raise ConfigError(source, key, f"expected true or false, got {brief(value)}")
         return value
     if typ is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected an integer in {_range_text(meta)}, got {value!r}")
+            raise ConfigError(source, key, f"expected an integer in {_range_text(meta)}, got {brief(value)}")
     elif typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(source, key, f"expected a number in {_range_text(meta)}, got {value!r}")
+            raise ConfigError(source, key, f"expected a number in {_range_text(meta)}, got {brief(value)}")
         value = float(value)
         if not math.isfinite(value):
-            raise ConfigError(source, key, f"expected a finite number in {_range_text(meta)}, got {value!r}")
+            raise ConfigError(source, key, f"expected a finite number in {_range_text(meta)}, got {brief(value)}")
     elif typ is str:
         if not isinstance(value, str):
-            raise ConfigError(source, key, f"expected a string ({_range_text(meta)}), got {value!r}")
+            raise ConfigError(source, key, f"expected a string ({_range_text(meta)}), got {brief(value)}")
         choices = meta.get("choices")
         if choices is not None and value not in choices:
-            raise ConfigError(source, key, f"expected {_range_text(meta)}, got {value!r}")
+            raise ConfigError(source, key, f"expected {_range_text(meta)}, got {brief(value)}")
         return value
     else:  # pragma: no cover - declarations are ours
         raise TypeError(f"{cls.__name__}.{name}: unsupported parameter type {typ!r}")
     lo, hi = meta.get("min"), meta.get("max")
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise ConfigError(source, key, f"{value!r} is out of range, allowed {_range_text(meta)}")
+        raise ConfigError(source, key, f"{brief(value)} is out of range, allowed {_range_text(meta)}")
     return value
 
 
@@ -118,18 +119,99 @@ def build(cls: type[T], mapping: Mapping[str, Any] | None, source: str = "<defau
     return obj
 
 
-def read_yaml(path: Any) -> Any:
-    """The data of a YAML file; ConfigError naming the file (and line) if unreadable or malformed."""
+# A config file is a page of text, not a data set: 1 MiB holds thousands of obstacles.
+MAX_YAML_BYTES = 1 << 20
+# Deeper than any config's nesting; stops a "[[[[..." file before Python's recursion limit.
+MAX_YAML_DEPTH = 64
+_BRIEF = reprlib.Repr()
+_BRIEF.maxlevel, _BRIEF.maxlist, _BRIEF.maxtuple, _BRIEF.maxdict = 3, 6, 6, 6
+_BRIEF.maxstring, _BRIEF.maxother, _BRIEF.maxlong = 60, 60, 40
+BRIEF_MAX_CHARS = 120
+
+
+def brief(value: Any) -> str:
+    """A repr for messages, bounded in length and in the work it takes (never walks a whole value)."""
+    text = _BRIEF.repr(value)
+    return text if len(text) <= BRIEF_MAX_CHARS else text[:BRIEF_MAX_CHARS - 3] + "..."
+
+
+class _Refused(Exception):
+    """Raised inside the YAML loader; read_yaml turns it into a ConfigError with the line."""
+
+    def __init__(self, reason: str, mark: Any) -> None:
+        super().__init__(reason)
+        self.reason = reason
+        self.mark = mark
+
+
+def _strict_loader() -> type:
     import yaml
-    from pathlib import Path
+
+    class StrictLoader(yaml.SafeLoader):
+        """SafeLoader without aliases (billion laughs), without anchors, without duplicate keys."""
+
+        _depth = 0
+
+        def compose_node(self, parent: Any, index: Any) -> Any:
+            ev = self.peek_event()
+            if isinstance(ev, yaml.AliasEvent):
+                raise _Refused(f"YAML aliases (*{brief(ev.anchor)[1:-1]}) are not allowed in config files",
+                               ev.start_mark)
+            if getattr(ev, "anchor", None) is not None:
+                raise _Refused(f"YAML anchors (&{brief(ev.anchor)[1:-1]}) are not allowed in config files",
+                               ev.start_mark)
+            self._depth += 1
+            try:
+                if self._depth > MAX_YAML_DEPTH:
+                    raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels", ev.start_mark)
+                return super().compose_node(parent, index)
+            finally:
+                self._depth -= 1
+
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:      # an unhashable key: SafeLoader refuses it below
+                    continue
+                if first is not None:
+                    raise _Refused(f"duplicate key {brief(key)} (first at line {first + 1})", key_node.start_mark)
+                seen[key] = key_node.start_mark.line
+            return super().construct_mapping(node, deep)
+
+    return StrictLoader
+
+
+def read_yaml(path: Any) -> Any:
+    """The data of a YAML config file; ConfigError naming the file (and line) if refused.
+
+    Refused: unreadable, larger than MAX_YAML_BYTES, not UTF-8, malformed,
+    aliases or anchors (a kilobyte of aliases can expand to gigabytes),
+    duplicate keys (YAML would keep the last one silently), nesting deeper
+    than MAX_YAML_DEPTH.
+    """
+    import yaml
 
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_YAML_BYTES + 1)
     except OSError as exc:
         raise ConfigError(source, "", f"cannot read the file: {exc.strerror}") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise ConfigError(source, "", f"file is larger than {MAX_YAML_BYTES} bytes (1 MiB), the limit of a config file")
     try:
-        return yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ConfigError(source, "", f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at line {line}") from None
+    try:
+        return yaml.load(text, Loader=_strict_loader())  # noqa: S506 - a SafeLoader subclass
+    except _Refused as exc:
+        where = f" at line {exc.mark.line + 1}, column {exc.mark.column + 1}" if exc.mark is not None else ""
+        raise ConfigError(source, "", f"{exc.reason}{where}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
