@@ -236,10 +236,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     from usv_common.mavlink.fleet_link import FleetSocket
     from usv_common.mavlink.tlog import TlogWriter
 
+    from groundstation import control as ctl
+    from usv_common.connection import check_connection
+
     sc = load_scenario(args.mission, args.setting)
     if not args.speedup > 0:
         print("usv-gs run: --speedup must be > 0", file=sys.stderr)
         return EXIT_USAGE
+    # every link checked before anything opens (ConfigError: exit 2); the control link is for local users only
+    check_connection(args.fleet, "--fleet", "", ("udpin", "udpout"), allow_port_0=True)
+    check_connection(args.control, "--control", "", ("udpin",), allow_port_0=True, loopback_only=True)
+    if args.gcs != "none":
+        check_connection(args.gcs, "--gcs", "", ("udpin", "udpout"), allow_port_0=True)
+    try:
+        ctl.secure_registry(create=True)
+    except ctl.RegistryRefused as exc:
+        print(f"usv-gs run: refused: {exc}", file=sys.stderr)
+        return EXIT_FAIL
     run_dir = Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     _file_log(run_dir / "groundstation.log")
@@ -252,16 +265,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"usv-gs run: cannot open the fleet link {args.fleet}: {exc}", file=sys.stderr)
         return EXIT_FAIL
-    from groundstation import control as ctl
+    # operator commands must be signed with this run's key, kept in the 0600 registry entry (README: Security)
+    control_key = ctl.new_control_key()
     try:
-        control = FleetSocket(args.control)
+        control = FleetSocket(args.control, key=control_key)
     except OSError as exc:
         print(f"usv-gs run: cannot open the control link {args.control}: {exc}", file=sys.stderr)
         return EXIT_FAIL
     name = args.name or sc.name
-    if any(g["name"] == name for g in ctl.running()):
-        name = f"{name}-{os.getpid()}"
-    reg = ctl.register(name, int(control.address.rsplit(":", 1)[1]), run_dir)
+    try:
+        if any(g["name"] == name for g in ctl.running()):
+            name = f"{name}-{os.getpid()}"
+        reg = ctl.register(name, int(control.address.rsplit(":", 1)[1]), run_dir, control_key)
+    except (ctl.RegistryRefused, OSError) as exc:
+        print(f"usv-gs run: refused: cannot register the control link: {exc}", file=sys.stderr)
+        control.close()
+        fleet.close()
+        return EXIT_FAIL
     tlog = TlogWriter(args.tlog or run_dir / "mission.tlog")
     # the mission beside its record, so `usv-gs metrics RUN/mission.tlog` can judge it alone
     (run_dir / "scenario.yaml").write_text(Path(args.mission).read_text())
@@ -297,6 +317,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         control.close()
     c = gs.counters
     fc = fleet.counters
+    cc = control.counters
+    (log.warning if cc.rx_rejected_signing else log.info)(
+        "control link: %d operator commands refused (unsigned %d, bad signature %d, replayed %d, stale %d)",
+        cc.rx_rejected_signing, cc.rx_unsigned, cc.rx_bad_signature, cc.rx_replayed, cc.rx_stale)
     print(f"usv-gs result {result or 'stopped'} broadcasts {c.broadcasts} broadcast_bytes {c.broadcast_bytes} "
           f"forwarded_bytes {c.forwarded_bytes} announce_bytes {c.announce_bytes} rejected {sum(c.rejected.values())} "
           f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} unsigned {getattr(fc, 'rx_unsigned', 0)} "
@@ -380,9 +404,45 @@ def _tlogdump_args(p: argparse.ArgumentParser) -> None:
 EXIT_NO_GS = 3
 
 
+def _number(lo: float, hi: float, what: str, lo_open: bool = False) -> Callable[[str], float]:
+    """An argparse type: a finite number in [lo, hi] (or (lo, hi] with lo_open), else a usage error (exit 2)."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what}: expected a number, got {text[:40]!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{what}: expected a finite number, got {text[:40]!r}")
+        if v < lo or v > hi or (lo_open and v == lo):
+            raise argparse.ArgumentTypeError(f"{what}: {v:g} is out of range {'(' if lo_open else '['}{lo:g}, {hi:g}]")
+        return v
+    return parse
+
+
+def _scale_range() -> tuple[float, float]:
+    """The widest scale any mission can allow: the declared bounds of formation.scale_min and scale_max."""
+    import dataclasses
+
+    from groundstation.station import FormationParams
+    meta = {f.name: f.metadata for f in dataclasses.fields(FormationParams)}
+    return float(meta["scale_min"]["min"]), float(meta["scale_max"]["max"])
+
+
+def check_goto(x: float, y: float, latlon: bool) -> str | None:
+    """Why a goto's numbers cannot be a goal (before anything is sent), or None."""
+    from groundstation.control import GOAL_MAX_M
+    if latlon:
+        if not (-90.0 <= x <= 90.0 and -180.0 <= y <= 180.0):
+            return f"latitude {x:g} must be in [-90, 90] and longitude {y:g} in [-180, 180] degrees"
+    elif max(abs(x), abs(y)) > GOAL_MAX_M:
+        return f"goal ({x:g}, {y:g}) m is farther than {GOAL_MAX_M:g} m from the formation origin"
+    return None
+
+
 def _gs_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gs", default=None, metavar="NAME", help="which running ground station (needed when several run)")
-    p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the answer")
+    p.add_argument("--timeout", type=_number(0.0, 600.0, "--timeout", lo_open=True), default=3.0,
+                   help="seconds to wait for the answer, (0, 600]")
 
 
 def _shape_args(p: argparse.ArgumentParser) -> None:
@@ -391,20 +451,23 @@ def _shape_args(p: argparse.ArgumentParser) -> None:
 
 
 def _scale_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("l", type=float, help="the new scale l of eq. 6 (refused outside what eq. 11 allows)")
+    lo, hi = _scale_range()
+    p.add_argument("l", type=_number(lo, hi, "scale"),
+                   help=f"the new scale l of eq. 6, in [{lo:g}, {hi:g}] (refused outside what eq. 11 and the mission allow)")
     _gs_arg(p)
 
 
 def _goto_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("x", type=float, help="goal north of the formation origin (m), or latitude with --latlon (deg)")
-    p.add_argument("y", type=float, help="goal east of the formation origin (m), or longitude with --latlon (deg)")
+    p.add_argument("x", type=_number(-math.inf, math.inf, "X"), help="goal north of the formation origin (m), or latitude with --latlon (deg)")
+    p.add_argument("y", type=_number(-math.inf, math.inf, "Y"), help="goal east of the formation origin (m), or longitude with --latlon (deg)")
     p.add_argument("--latlon", action="store_true", help="X Y are latitude and longitude in degrees")
     _gs_arg(p)
 
 
 def _status_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
-    p.add_argument("--watch", type=float, default=None, metavar="S", help="refresh every S seconds until Ctrl-C")
+    p.add_argument("--watch", type=_number(0.1, 3600.0, "--watch"), default=None, metavar="S",
+                   help="refresh every S seconds until Ctrl-C, [0.1, 3600]")
     _gs_arg(p)
 
 
@@ -427,7 +490,10 @@ def _ask(args: argparse.Namespace, cmd: int, **kw: Any) -> Any:
     from groundstation import control as c
     try:
         gs = c.find(args.gs)
-        return gs, c.send_command(int(gs["port"]), cmd, timeout_s=args.timeout, **kw)
+        return gs, c.send_command(int(gs["port"]), cmd, timeout_s=args.timeout, key=bytes.fromhex(gs["key"]), **kw)
+    except c.RegistryRefused as exc:
+        print(f"usv-gs {args.command}: refused: {exc}", file=sys.stderr)
+        return EXIT_FAIL
     except c.Ambiguous as exc:
         print(f"usv-gs {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -437,6 +503,11 @@ def _ask(args: argparse.Namespace, cmd: int, **kw: Any) -> Any:
 
 
 def cmd_operator(args: argparse.Namespace) -> int:
+    if args.command == "goto":
+        why = check_goto(args.x, args.y, args.latlon)
+        if why is not None:
+            print(f"usv-gs goto: {why}", file=sys.stderr)
+            return EXIT_USAGE
     cmd, kw = _command_of(args)
     got = _ask(args, cmd, **kw)
     if isinstance(got, int):
@@ -555,17 +626,18 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fleet", default="udpin:127.0.0.1:14600",
                    help="fleet link to bind (udpin:HOST:PORT; port 0 lets the OS choose and prints it)")
     p.add_argument("--setting", choices=("default", "paper"), default=None, help="override the file's setting")
-    p.add_argument("--speedup", type=float, default=1.0, help="SITL only: run the clock S times faster (same S for every process)")
+    p.add_argument("--speedup", type=_number(0.0, 1000.0, "--speedup", lo_open=True), default=1.0, help="SITL only: run the clock S times faster (same S for every process)")
     p.add_argument("--run-dir", default="runs/gs", help="folder for the log and the tlog")
     p.add_argument("--tlog", default=None, help="tlog path (default RUN_DIR/mission.tlog)")
-    p.add_argument("--wait-timeout", type=float, default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
+    p.add_argument("--wait-timeout", type=_number(0.0, 1e6, "--wait-timeout", lo_open=True), default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
     p.add_argument("--key", default=None, metavar="FILE",
                    help="fleet signing key (usv-gs keygen FILE): sign everything sent, drop unsigned/forged/replayed")
     p.add_argument("--gcs", default="udpout:127.0.0.1:14550",
                    help="ground control station output (QGroundControl/MAVProxy): every vessel's heartbeat, "
                         "position, attitude, status and text; their commands to one vessel reach it; 'none' = off")
     p.add_argument("--control", default="udpin:127.0.0.1:0",
-                   help="local control link for the operator's commands (port 0: the OS chooses)")
+                   help="local control link for the operator's commands (udpin on 127.0.0.1 only; port 0: the "
+                        "OS chooses); commands must be signed with the run's key from the registry")
     p.add_argument("--name", default=None, help="name the operator's commands use (--gs NAME); default the mission's")
     p.add_argument("--resume", action="store_true",
                    help="resume the mission of RUN_DIR/checkpoint.json (after a ground-station restart)")

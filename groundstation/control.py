@@ -6,24 +6,45 @@ and registers itself in a per-user folder (``$XDG_RUNTIME_DIR/usv-gs`` or
 ground stations on one machine are told apart by name.  The CLI sends a
 USV_COMMAND and waits for USV_COMMAND_ACK (and, for status, the mission and
 vessel messages that follow it).
+
+Against other local users: the folder must be ours and mode 0700 (else
+refused, RegistryRefused), each entry ours and 0600 (else skipped with a
+warning), and each entry holds a per-run random 32-byte key.  Every command
+is MAVLink 2 signed with that key; the ground station's control socket drops
+(and counts) anything unsigned, wrongly signed or replayed.  Root can read the
+key and is not kept out.
 """
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
+import re
+import secrets
 import socket
+import stat
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from usv_common.errors import UsvError
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import decode_state
 
+log = logging.getLogger(__name__)
+
 CMD_STATUS, CMD_SHAPE, CMD_SCALE, CMD_GOTO, CMD_GOTO_LATLON, CMD_HOLD, CMD_RESUME, CMD_ABORT = range(1, 9)
 CLI_SYSID, CLI_COMPID = 255, 190
+CONTROL_LINK_ID = 0
+CONTROL_KEY_LEN = 32
+REGISTRY_DIR_MODE = 0o700
+ENTRY_MODE = 0o600
+MAX_ENTRY_BYTES = 4096
+GOAL_MAX_M = 1e5          # the ground station refuses goals farther than this from the origin (m)
+_NAME_CHARS = re.compile(r"[^A-Za-z0-9_.-]")
 
 
 class NoGroundStation(Exception):
@@ -34,9 +55,59 @@ class Ambiguous(Exception):
     """Several ground stations run; the operator must name one (exit code 2)."""
 
 
+class RegistryRefused(UsvError):
+    """The registry folder is not safe to use: another user's, or open to others (exit code 1)."""
+
+
 def registry_dir() -> Path:
     base = os.environ.get("XDG_RUNTIME_DIR")
     return Path(base) / "usv-gs" if base else Path(tempfile.gettempdir()) / f"usv-gs-{os.getuid()}"
+
+
+def _private(st: os.stat_result, path: Path, what: str, mode: int) -> str | None:
+    """Why path (lstat st) is not ours alone, or None."""
+    kind_ok = stat.S_ISDIR(st.st_mode) if what == "folder" else stat.S_ISREG(st.st_mode)
+    if stat.S_ISLNK(st.st_mode) or not kind_ok:
+        return f"{path}: the registry {what} is not a plain {what} (a link or another kind of file)"
+    if st.st_uid != os.getuid():
+        return (f"{path}: the registry {what} belongs to uid {st.st_uid}, not to us (uid {os.getuid()}); another "
+                f"user may have made it to catch our commands: remove it or set XDG_RUNTIME_DIR")
+    if stat.S_IMODE(st.st_mode) & 0o077:
+        return (f"{path}: the registry {what} has mode {stat.S_IMODE(st.st_mode):04o}, open to other users; "
+                f"it must be {mode:04o} (chmod {mode:o} {path})")
+    return None
+
+
+def secure_registry(create: bool) -> Path | None:
+    """The registry folder after checking it is ours and 0700 (made so if create); None if absent.
+
+    Raises RegistryRefused when it belongs to another user, is a link, or is open to group or others.
+    """
+    d = registry_dir()
+    if create:
+        d.parent.mkdir(parents=True, exist_ok=True, mode=REGISTRY_DIR_MODE)
+        try:
+            os.mkdir(d, REGISTRY_DIR_MODE)     # the umask can only take bits away
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise RegistryRefused(f"{d}: cannot create the registry folder: {exc.strerror}") from None
+    try:
+        st = os.lstat(d)
+    except FileNotFoundError:
+        return None
+    why = _private(st, d, "folder", REGISTRY_DIR_MODE)
+    if why is not None:
+        raise RegistryRefused(why)
+    return d
+
+
+def new_control_key() -> bytes:
+    """A per-run key for signing the control link (never all zero)."""
+    while True:
+        key = secrets.token_bytes(CONTROL_KEY_LEN)
+        if any(key):
+            return key
 
 
 def pid_alive(pid: int) -> bool:
@@ -50,12 +121,29 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
-def register(name: str, port: int, run_dir: Path) -> Path:
-    d = registry_dir()
-    d.mkdir(parents=True, exist_ok=True, mode=0o700)
-    path = d / f"{name}.json"
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"name": name, "pid": os.getpid(), "port": port, "run_dir": str(run_dir)}))
+def entry_name(name: str) -> str:
+    """name made safe as a file name in the registry (no path separators, no leading dot)."""
+    safe = _NAME_CHARS.sub("_", name)[:64].lstrip(".")
+    return safe or "usv-gs"
+
+
+def register(name: str, port: int, run_dir: Path, key: bytes) -> Path:
+    """Write NAME.json (mode 0600, with the control key) into the checked registry folder."""
+    d = secure_registry(create=True)
+    assert d is not None
+    path = d / f"{entry_name(name)}.json"
+    tmp = d / f".{path.stem}.{os.getpid()}.tmp"
+    doc = {"name": name, "pid": os.getpid(), "port": port, "run_dir": str(run_dir), "key": key.hex()}
+    try:
+        tmp.unlink()
+    except FileNotFoundError:
+        pass
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), ENTRY_MODE)
+    try:
+        os.fchmod(fd, ENTRY_MODE)
+        os.write(fd, json.dumps(doc).encode("utf-8"))
+    finally:
+        os.close(fd)
     os.replace(tmp, path)
     return path
 
@@ -67,18 +155,48 @@ def unregister(path: Path) -> None:
         pass
 
 
+def _read_entry(f: Path) -> dict[str, Any] | None:
+    """An entry's document if it is ours, 0600 and well formed; None (with a warning) otherwise."""
+    try:
+        fd = os.open(f, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        log.warning("%s: registry entry skipped: %s", f, exc.strerror)
+        return None
+    try:
+        why = _private(os.fstat(fd), f, "entry", ENTRY_MODE)
+        if why is not None:
+            log.warning("registry entry skipped: %s", why)
+            return None
+        raw = os.read(fd, MAX_ENTRY_BYTES + 1)
+    finally:
+        os.close(fd)
+    try:
+        doc = json.loads(raw.decode("utf-8")) if len(raw) <= MAX_ENTRY_BYTES else None
+        ok = (isinstance(doc, dict) and isinstance(doc.get("name"), str) and isinstance(doc.get("pid"), int)
+              and isinstance(doc.get("port"), int) and 0 < doc["port"] < 65536
+              and len(bytes.fromhex(doc.get("key", ""))) == CONTROL_KEY_LEN)
+    except (ValueError, TypeError):
+        ok = False
+    if not ok:
+        log.warning("%s: registry entry skipped: not a ground station's entry", f)
+        return None
+    return doc  # type: ignore[no-any-return]
+
+
 def running() -> list[dict[str, Any]]:
-    """Registered ground stations whose process is alive (stale entries are removed)."""
-    out = []
-    d = registry_dir()
-    if not d.exists():
+    """Registered ground stations whose process is alive (stale entries are removed).
+
+    Raises RegistryRefused if the registry folder is not ours alone.
+    """
+    out: list[dict[str, Any]] = []
+    d = secure_registry(create=False)
+    if d is None:
         return out
     for f in sorted(d.glob("*.json")):
-        try:
-            doc = json.loads(f.read_text())
-        except (OSError, ValueError):
+        doc = _read_entry(f)
+        if doc is None:
             continue
-        if pid_alive(int(doc.get("pid", -1))):
+        if pid_alive(doc["pid"]):
             out.append(doc)
         else:
             unregister(f)
@@ -109,10 +227,16 @@ class Reply:
 
 
 def send_command(port: int, command: int, param1: float = 0.0, param2: float = 0.0, lat: float = 0.0,
-                 lon: float = 0.0, text: str = "", timeout_s: float = 3.0) -> Reply:
-    """Send one command to the ground station on 127.0.0.1:port and wait for its answer."""
+                 lon: float = 0.0, text: str = "", timeout_s: float = 3.0, key: bytes | None = None) -> Reply:
+    """Send one command to the ground station on 127.0.0.1:port and wait for its answer.
+
+    key: the run's control key (its registry entry); the command is signed with it.
+    """
     mod = dialect.load()
     mav = mod.MAVLink(None, srcSystem=CLI_SYSID, srcComponent=CLI_COMPID)
+    if key is not None:
+        from usv_common.mavlink.signing import enable_signing
+        enable_signing(mav, key, CONTROL_LINK_ID)
     rx = mod.MAVLink(None)
     rx.robust_parsing = True
     seq = int(time.monotonic() * 1000) & 0xFFFF
