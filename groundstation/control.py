@@ -156,16 +156,20 @@ def unregister(path: Path) -> None:
 
 
 def _read_entry(f: Path) -> dict[str, Any] | None:
-    """An entry's document if it is ours, 0600 and well formed; None (with a warning) otherwise."""
+    """An entry's document if it is ours, 0600 and well formed; None (logged) otherwise.
+
+    Logged at INFO, not WARNING: in a folder that is ours and 0700 such an entry
+    comes from an older usv-gs (0644, no key) or from root, not from another user.
+    """
     try:
         fd = os.open(f, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
     except OSError as exc:
-        log.warning("%s: registry entry skipped: %s", f, exc.strerror)
+        log.info("%s: registry entry skipped: %s", f, exc.strerror)
         return None
     try:
         why = _private(os.fstat(fd), f, "entry", ENTRY_MODE)
         if why is not None:
-            log.warning("registry entry skipped: %s", why)
+            log.info("registry entry skipped: %s", why)
             return None
         raw = os.read(fd, MAX_ENTRY_BYTES + 1)
     finally:
@@ -178,7 +182,7 @@ def _read_entry(f: Path) -> dict[str, Any] | None:
     except (ValueError, TypeError):
         ok = False
     if not ok:
-        log.warning("%s: registry entry skipped: not a ground station's entry", f)
+        log.info("%s: registry entry skipped: not a ground station's entry (no key: an older usv-gs?)", f)
         return None
     return doc  # type: ignore[no-any-return]
 
@@ -188,31 +192,40 @@ def running() -> list[dict[str, Any]]:
 
     Raises RegistryRefused if the registry folder is not ours alone.
     """
+    return _scan()[0]
+
+
+def _scan() -> tuple[list[dict[str, Any]], int]:
+    """(live entries, how many entries were skipped as not ours alone or malformed)."""
     out: list[dict[str, Any]] = []
+    skipped = 0
     d = secure_registry(create=False)
     if d is None:
-        return out
+        return out, skipped
     for f in sorted(d.glob("*.json")):
         doc = _read_entry(f)
         if doc is None:
+            skipped += 1
             continue
         if pid_alive(doc["pid"]):
             out.append(doc)
         else:
             unregister(f)
-    return out
+    return out, skipped
 
 
 def find(name: str | None) -> dict[str, Any]:
-    gss = running()
+    gss, skipped = _scan()
+    note = (f"; {skipped} registry entr{'y' if skipped == 1 else 'ies'} skipped as not ours alone or without a "
+            f"key (-v shows why)") if skipped else ""
     if name is not None:
         for g in gss:
             if g["name"] == name:
                 return g
         raise NoGroundStation(f"no ground station named {name!r} is running"
-                              + (f" (running: {', '.join(g['name'] for g in gss)})" if gss else ""))
+                              + (f" (running: {', '.join(g['name'] for g in gss)})" if gss else "") + note)
     if not gss:
-        raise NoGroundStation("no ground station is running on this machine")
+        raise NoGroundStation("no ground station is running on this machine" + note)
     if len(gss) > 1:
         raise Ambiguous("several ground stations are running: " + ", ".join(g["name"] for g in gss)
                         + "; choose one with --gs NAME")

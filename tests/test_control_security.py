@@ -108,7 +108,7 @@ def test_abort_refuses_a_registry_folder_open_to_others(tmp_registry, fake_gs, c
 def test_registry_entries_not_ours_alone_are_skipped(tmp_registry, fake_gs, mode, uid):
     tmp_registry.mkdir(mode=0o700)
     write_entry(tmp_registry, fake_gs.port, mode, uid)
-    with pytest.raises(ctl.NoGroundStation):
+    with pytest.raises(ctl.NoGroundStation, match="1 registry entry skipped as not ours alone"):
         ctl.find(None)
     assert fake_gs.got == []
 
