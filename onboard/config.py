@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-
 from onboard.hull_safety import SafetyParams
 from onboard.inbox import GS_SYSID
 from onboard.node import NodeConfig, NodeParams

@@ -41,7 +41,7 @@ class FakeGroundStation:
         while not self._stop.is_set() and time.monotonic() < deadline:
             try:
                 data, addr = self.sock.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             self.got.append(data)
             for m in rx.parse_buffer(data) or []:
@@ -151,7 +151,7 @@ def _raw_command(port: int, command: int, key: bytes | None = None) -> bool:
         while time.monotonic() < deadline:
             try:
                 s.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             return True
     return False
@@ -180,7 +180,7 @@ def test_control_commands_must_be_signed_with_the_runs_key(tmp_path):
         key = bytes.fromhex(json.loads(entry.read_text())["key"])
         assert not _raw_command(port, ctl.CMD_ABORT, key=bytes(range(1, 33))), "a wrongly signed abort was answered"
         # the operator's CLI, with the key from the registry
-        p = subprocess.run([sys.executable, "-m", "groundstation.cli", "status", "--gs", "sec"], capture_output=True,
+        p = subprocess.run([sys.executable, "-m", "groundstation.cli", "status", "--gs", "sec"], capture_output=True, check=False,
                            text=True, timeout=20, env=env)
         assert p.returncode == 0 and "sec: waiting, mission idle" in p.stdout, p.stdout + p.stderr   # not aborted
         assert _raw_command(port, ctl.CMD_STATUS, key=key)

@@ -208,7 +208,7 @@ def read_yaml(path: Any) -> Any:
         line = raw[:exc.start].count(b"\n") + 1
         raise ConfigError(source, "", f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at line {line}") from None
     try:
-        return yaml.load(text, Loader=_strict_loader())  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=_strict_loader())  # a SafeLoader subclass
     except _Refused as exc:
         where = f" at line {exc.mark.line + 1}, column {exc.mark.column + 1}" if exc.mark is not None else ""
         raise ConfigError(source, "", f"{exc.reason}{where}") from None
