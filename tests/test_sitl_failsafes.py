@@ -72,16 +72,16 @@ def test_ground_station_killed_then_restarted(tmp_path):
         t_kill = time.monotonic()
         time.sleep(wall(6))
         for tap in taps:
-            # every command from 2 s after the kill is zero (once in HOLD the onboard stops sending) ...
+            # every command from 2 s after the kill is zero (once in LOITER, the failsafe mode, the onboard stops sending) ...
             late = tap.messages("SET_POSITION_TARGET_LOCAL_NED", "up", since=t_kill + wall(2.0))
             assert all(m.vx == 0.0 and m.yaw_rate == 0.0 for _, m in late), "commands not zero after 2 s"
-            # ... and within those 2 s either a zero command went out or the vehicle was in HOLD
+            # ... and within those 2 s either a zero command went out or the vehicle was in LOITER
             early = tap.messages("SET_POSITION_TARGET_LOCAL_NED", "up", since=t_kill)
-            holds = [t for t, m in tap.messages("HEARTBEAT", "down", since=t_kill) if m.type == 11 and m.custom_mode == 4]
+            holds = [t for t, m in tap.messages("HEARTBEAT", "down", since=t_kill) if m.type == 11 and m.custom_mode == 5]
             zero_at = min([t for t, m in early if m.vx == 0.0] + holds)
             assert zero_at - t_kill <= wall(2.0), f"zero after {(zero_at - t_kill) * SPEEDUP:.2f} s"
             print(f"figure: vessel command zero {(zero_at - t_kill) * SPEEDUP:.2f} s (sim) after the ground station died")
-            assert last_mode(tap) == 4, "vehicle not in HOLD"
+            assert last_mode(tap) == 5, "vehicle not in LOITER (the failsafe mode)"
         # restarted: the mission resumes and completes
         gs2 = run.start_gs("groundstation-restarted", resume=True)
         wait_until(lambda: gs2.proc.poll() is not None, wall(200), "the resumed mission to end")

@@ -69,7 +69,7 @@ def test_operator_commands_on_a_running_mission(tmp_path):
             late = tap.messages("SET_POSITION_TARGET_LOCAL_NED", "up", since=t_hold + wall(1.0))
             assert all(m.vx == 0.0 for _, m in late), "a vessel still commanded to move 1 s after hold"
             hb = [m for _, m in tap.messages("HEARTBEAT", "down", since=t_hold) if m.type == 11]
-            assert hb and hb[-1].custom_mode == 4, "vehicle not in HOLD"
+            assert hb and hb[-1].custom_mode == 5, "vehicle not in LOITER (the failsafe mode)"
         code, out, _ = gs_cli("resume", "--gs", name)
         assert code == 0, out
         wait_until(lambda: all(moving(t) for t in taps), wall(30), "the fleet to move again")
@@ -79,7 +79,7 @@ def test_operator_commands_on_a_running_mission(tmp_path):
         time.sleep(wall(8))
         for tap in taps:
             hb = [m for _, m in tap.messages("HEARTBEAT", "down", since=t_abort) if m.type == 11]
-            assert hb and hb[-1].custom_mode == 4
+            assert hb and hb[-1].custom_mode == 5
         code, out, _ = gs_cli("resume", "--gs", name)
         assert code != 0
     finally:
