@@ -133,7 +133,11 @@ class Scenario:
 
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params
-        return NodeConfig(slot, p.vessel, p.leader, p.tracking, p.node, p.safety, p.drift, p.fix_filter, self.geofence)
+        tracking = p.tracking
+        if p.hull.model == "otter" and "speed_reference" not in self.raw_params.get("tracking", {}):
+            # the simulated Otter sits behind ArduPilot-like loops whose speed target is ground speed
+            tracking = dataclasses.replace(tracking, speed_reference="ground")
+        return NodeConfig(slot, p.vessel, p.leader, tracking, p.node, p.safety, p.drift, p.fix_filter, self.geofence)
 
     def onboard_document(self, vessel: int, vehicle: str, fleet: str, key_file: str | None = None) -> dict[str, Any]:
         """The onboard config file for one vessel of this scenario (the onboard groups of params)."""

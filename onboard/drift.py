@@ -29,6 +29,23 @@ Anti-windup and reset rules:
 - it is kept through a hold (the water did not change), and reset to zero
   when the own fix is lost or the process starts.
 
+Cross-heading observer (ground-speed autopilots only, ``speed_reference:
+ground`` in the tracking parameters): an autopilot that holds ground speed
+along the heading cancels the along-heading current itself, so the position
+integral above learns only the part across the heading, which is wrong the
+moment the heading changes (at rest it can change by anything).  In steady
+motion the hull's ground velocity across the heading is the drift's
+component there (the autopilot does not act sideways), so
+
+    o' = gain * n (n . v_ground - n . o),     n the starboard unit vector
+
+observes the drift o one direction at a time; every heading the hull takes
+adds a direction, and at rest the tracker can point the bow into o.  It
+learns only while the heading is steady (``lateral_max_yaw_rate_rad_s``:
+the side slip of a turn is not drift) and is bounded like the integral.
+The drift the tracker takes off is the sum of the two, and the observer's
+innovation is of the sum (the integral may already hold what it sees).
+
 Frame: fleet frame, x north, y east (m/s).
 """
 from __future__ import annotations
@@ -55,14 +72,26 @@ class DriftParams:
     max_accel_m_s2: float = param(0.1, "m/s^2", 0.0, 10.0,
                                   "integrate only while the leader accelerates (or turns) less than this: "
                                   "the error of a manoeuvre is lag, not drift")
+    lateral_gain_1_s: float = param(0.3, "1/s", 0.0, 20.0,
+                                    "ground-speed autopilots: rate of the cross-heading drift observer")
+    lateral_max_yaw_rate_rad_s: float = param(0.05, "rad/s", 0.0, 5.0,
+                                              "observe across the heading only while turning slower than this")
 
 
 @dataclass(frozen=True)
 class DriftState:
     """The estimated drift, fleet frame (m/s)."""
 
-    x_m_s: float = 0.0
+    x_m_s: float = 0.0            # the integral of the tracking error
     y_m_s: float = 0.0
+    obs_x_m_s: float = 0.0        # the cross-heading observer (ground-speed autopilots)
+    obs_y_m_s: float = 0.0
+    yaw_rad: float = math.nan     # heading at the last observation (its rate gates the observer)
+
+    @property
+    def total(self) -> tuple[float, float]:
+        """The drift the tracker takes off (m/s north, east)."""
+        return self.x_m_s + self.obs_x_m_s, self.y_m_s + self.obs_y_m_s
 
 
 ZERO_DRIFT = DriftState()
@@ -81,8 +110,33 @@ def drift_update(state: DriftState, ex_m: float, ey_m: float, leader_speed_m_s: 
     # the hull is behind (e toward the leader): the water pushes against us, c_hat moves opposite e
     x = state.x_m_s - params.gain_1_s2 * ex_m * dt_s
     y = state.y_m_s - params.gain_1_s2 * ey_m * dt_s
+    x, y = _bounded(x, y, params.limit_m_s)
+    return DriftState(x, y, state.obs_x_m_s, state.obs_y_m_s, state.yaw_rad)
+
+
+def _bounded(x: float, y: float, limit: float) -> tuple[float, float]:
     mag = math.hypot(x, y)
-    if mag > params.limit_m_s:
-        k = params.limit_m_s / mag
-        x, y = x * k, y * k
-    return DriftState(x, y)
+    if mag > limit:
+        k = limit / mag
+        return x * k, y * k
+    return x, y
+
+
+def lateral_update(state: DriftState, yaw_rad: float, vx_m_s: float, vy_m_s: float,
+                   params: DriftParams, dt_s: float) -> DriftState:
+    """One step of the cross-heading observer from the heading and the ground velocity (fleet frame)."""
+    if not params.enabled:
+        return ZERO_DRIFT
+    if dt_s <= 0.0 or not (math.isfinite(yaw_rad) and math.isfinite(vx_m_s) and math.isfinite(vy_m_s)):
+        return state
+    prev = state.yaw_rad
+    x, y = state.obs_x_m_s, state.obs_y_m_s
+    steady = math.isfinite(prev) and abs(math.remainder(yaw_rad - prev, math.tau)) <= \
+        params.lateral_max_yaw_rate_rad_s * dt_s
+    if steady:
+        nx, ny = -math.sin(yaw_rad), math.cos(yaw_rad)     # starboard, fleet frame (x north, y east)
+        # innovation of the total: the integral may already hold part of this (learnt in motion)
+        innov = (vx_m_s - x - state.x_m_s) * nx + (vy_m_s - y - state.y_m_s) * ny
+        k = min(1.0, params.lateral_gain_1_s * dt_s) * innov
+        x, y = _bounded(x + k * nx, y + k * ny, params.limit_m_s)
+    return DriftState(state.x_m_s, state.y_m_s, x, y, yaw_rad)

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
-from onboard.drift import ZERO_DRIFT, DriftParams, DriftState, drift_update
+from onboard.drift import ZERO_DRIFT, DriftParams, DriftState, drift_update, lateral_update
 from onboard.fix_filter import FixFilterParams, FixFilterState, estimate_at, filter_step
 from onboard.hull_safety import SafetyParams, limit_speed
 from onboard.tracking import ZERO_COMMAND, TrackCommand, TrackingParams, TrackingState, TrackTarget, track
@@ -252,8 +252,13 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     # track where the leader is now (the hull's pose is of now), moving as it will over this tick
     tt = TrackTarget(now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s, leader.ax_m_s2, leader.ay_m_s2, heading)
     drift = state.drift if cfg.drift.enabled else ZERO_DRIFT
+    ground = cfg.tracking.speed_reference == "ground"
+    if ground:
+        # the autopilot cancels the along-heading drift: observe the rest across the heading
+        drift = lateral_update(drift, fix.yaw_rad, hvx, hvy, cfg.drift, dt_s)
+    drift_x, drift_y = drift.total if ground else (drift.x_m_s, drift.y_m_s)
     tstate, cmd = track(state.tracking, hx, hy, fix.yaw_rad, tt, int(mission), cfg.limits, cfg.tracking, dt_s,
-                        drift.x_m_s, drift.y_m_s)
+                        drift_x, drift_y)
     safe_speed = limit_speed(cmd.speed_m_s, hx, hy, fix.yaw_rad, n_motion, cfg.safety)
     if safe_speed != cmd.speed_m_s:
         cmd = TrackCommand(safe_speed, cmd.yaw_rate_rad_s, cmd.saturated)

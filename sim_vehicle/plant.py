@@ -86,7 +86,8 @@ def step(state: PlantState, cmd: HullCommand, params: HullParams, dt_s: float,
     v_cmd, w_cmd = cmd.speed_m_s, cmd.yaw_rate_rad_s
     if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
         v_cmd = w_cmd = 0.0                # a corrupt command brakes to a stop
-    v_cmd = max(v_cmd, 0.0)                # no reverse, as the unicycle
+    # astern targets are taken, as ArduPilot Rover's speed loop takes them (the rate loop bounds them
+    # to -max_speed); the propellers' weaker astern thrust is the hull's business (otter.thrust_of)
     n_sub = max(1, math.ceil(dt_s / MAX_SUBSTEP_S - 1e-9))
     h = dt_s / n_sub
     body, rates = state.body, state.rates
