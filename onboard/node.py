@@ -250,7 +250,8 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     speed = math.hypot(leader.vx_m_s, leader.vy_m_s)
     heading = math.atan2(leader.vy_m_s, leader.vx_m_s) if speed > 0.05 else frame.heading_rad
     # track where the leader is now (the hull's pose is of now), moving as it will over this tick
-    tt = TrackTarget(now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s, leader.ax_m_s2, leader.ay_m_s2, heading)
+    tt = TrackTarget(now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s, leader.ax_m_s2, leader.ay_m_s2, heading,
+                     math.hypot(target.vx_m_s, target.vy_m_s))
     drift = state.drift if cfg.drift.enabled else ZERO_DRIFT
     ground = cfg.tracking.speed_reference == "ground"
     if ground:

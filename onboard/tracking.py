@@ -19,7 +19,7 @@ the heading, so the along-heading current is the autopilot's business and
 the command is u = g . h with g = u_leader + K_rho (p_leader - p_hull) the
 ground velocity wanted; only the heading is chosen against the drift,
 psi_d = direction of g - c_hat.  With the leader at rest (slower than
-``rest_speed_m_s``) the law keeps station as a boat must with two fixed
+``rest_speed_m_s``, as its structure point) the law keeps station as a boat must with two fixed
 propellers: g's correction is capped at ``station_speed_m_s``; inside
 ``station_reverse_range_m`` it backs up (down to ``station_reverse_m_s``)
 rather than turning round for a point behind it, with hysteresis on the
@@ -95,6 +95,7 @@ class TrackTarget:
     ax_m_s2: float
     ay_m_s2: float
     heading_rad: float  # fallback heading when the bearing is undefined
+    structure_speed_m_s: float = 0.0   # speed of the structure point the leader follows (rest detection)
 
 
 @dataclass(frozen=True)
@@ -187,7 +188,8 @@ def _track_ground(integral: float, reversing: bool, x_m: float, y_m: float, yaw_
     ey = target.y_m - y_m
     ch, sh = math.cos(yaw_rad), math.sin(yaw_rad)
     lead_v2 = target.vx_m_s ** 2 + target.vy_m_s ** 2
-    at_rest = lead_v2 < params.rest_speed_m_s ** 2
+    # at rest: the point is still and the leader has come to it (a leader leashed to a far hull is slow too)
+    at_rest = lead_v2 < params.rest_speed_m_s ** 2 and not target.structure_speed_m_s >= params.rest_speed_m_s
     k = params.station_k_rho if at_rest else params.k_rho
     cx, cy = k * ex, k * ey
     if at_rest:
