@@ -134,9 +134,9 @@ class Scenario:
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params
         tracking = p.tracking
-        if p.hull.model == "otter" and "speed_reference" not in self.raw_params.get("tracking", {}):
+        if tracking.speed_reference == "auto":
             # the simulated Otter sits behind ArduPilot-like loops whose speed target is ground speed
-            tracking = dataclasses.replace(tracking, speed_reference="ground")
+            tracking = dataclasses.replace(tracking, speed_reference="ground" if p.hull.model == "otter" else "water")
         return NodeConfig(slot, p.vessel, p.leader, tracking, p.node, p.safety, p.drift, p.fix_filter, self.geofence)
 
     def onboard_document(self, vessel: int, vehicle: str, fleet: str, key_file: str | None = None) -> dict[str, Any]:

@@ -21,9 +21,10 @@ ground velocity wanted; only the heading is chosen against the drift,
 psi_d = direction of g - c_hat.  With the leader at rest (slower than
 ``rest_speed_m_s``, as its structure point) the law keeps station as a boat must with two fixed
 propellers: g's correction is capped at ``station_speed_m_s``; inside
-``station_reverse_range_m`` it backs up (down to ``station_reverse_m_s``)
-rather than turning round for a point behind it, with hysteresis on the
-choice; within a small deadband of |g - c_hat| it keeps its heading; the
+``station_reverse_range_m`` and in slack water (drift below half
+``station_reverse_m_s``: astern thrust is weak, the bow goes into a current)
+it backs up (down to ``station_reverse_m_s``) rather than turning round for
+a point behind it, with hysteresis on the choice; within a small deadband of |g - c_hat| it keeps its heading; the
 heading gain and turn rate are the gentler ``station_k_p`` and
 ``station_max_yaw_rate_rad_s``, and the yaw-rate feedforward is off (v x a /
 v^2 is undefined as the leader stops).  Pointed along g - c_hat with c_hat
@@ -57,10 +58,11 @@ class TrackingParams:
     rho_min_m: float = param(0.3, "m", 0.0, 10.0, "below this the bearing is undefined: steer to the leader's heading")
     velocity_feedforward: bool = param(True, "-", None, None, "steer along leader velocity + K_rho error (default setting)")
     yaw_rate_feedforward: bool = param(True, "-", None, None, "feed the leader's path turn rate forward (default setting)")
-    speed_reference: str = param("water", "-", None, None,
+    speed_reference: str = param("auto", "-", None, None,
                                  "what the autopilot's speed target is: speed through the water (the paper's eq. 1 "
-                                 "hull) or ground speed along the heading (ArduPilot's speed loop); ground enables "
-                                 "the station-keeping law", choices=("water", "ground"))
+                                 "hull) or ground speed along the heading (ArduPilot's speed loop, set this on a real "
+                                 "boat); ground enables the station-keeping law; auto: the simulated hull's "
+                                 "(ground for the otter), water elsewhere", choices=("auto", "water", "ground"))
     rest_speed_m_s: float = param(0.1, "m/s", 0.0, 5.0, "ground: leader slower than this is at rest (station keeping)")
     station_k_rho: float = param(0.3, "1/s", 0.0, 10.0,
                                  "ground, at rest: position gain (slower than the heading loop: the hull moves "
@@ -206,8 +208,12 @@ def _track_ground(integral: float, reversing: bool, x_m: float, y_m: float, yaw_
         want = math.atan2(dy, dx) if d > params.station_deadband_m_s else yaw_rad
         rho = math.hypot(ex, ey)
         cos_b = math.cos(want - yaw_rad)
-        # back up to a point just behind instead of turning round (hysteresis on the choice)
-        if rho > params.station_reverse_range_m or params.station_reverse_m_s <= 0.0:
+        # back up to a point just behind instead of turning round (hysteresis on the choice); astern
+        # thrust is weak, so only in slack water: into a current the bow goes
+        slack = params.station_reverse_m_s > 0.0 and \
+            math.hypot(drift_x_m_s, drift_y_m_s) <= 0.5 * params.station_reverse_m_s
+        near = rho <= params.station_reverse_range_m
+        if not (near and slack):
             reversing = False
         elif reversing:
             reversing = cos_b < _REVERSE_OFF_COS
@@ -217,11 +223,13 @@ def _track_ground(integral: float, reversing: bool, x_m: float, y_m: float, yaw_
             want += math.pi
         k_p = params.station_k_p
         w_lim = min(limits.max_yaw_rate_rad_s, params.station_max_yaw_rate_rad_s)
-        v_lo = -params.station_reverse_m_s
+        # astern near the point only (backing up to it, or easing back bow into a current), not while turning round
+        v_lo = -params.station_reverse_m_s if near else 0.0
     else:
         reversing = False
         want = math.atan2(dy, dx) if d > _V_EPS_M_S else target.heading_rad
-        if params.yaw_rate_feedforward:
+        if params.yaw_rate_feedforward and lead_v2 >= max(params.rest_speed_m_s, _V_EPS_M_S) ** 2:
+            # the leader's path turn rate v x a / v^2: undefined as it slows, so only for a moving leader
             ff_rate = (target.vx_m_s * target.ay_m_s2 - target.vy_m_s * target.ax_m_s2) / lead_v2
         k_p = params.k_p
         w_lim = limits.max_yaw_rate_rad_s
