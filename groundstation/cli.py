@@ -110,6 +110,12 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
     elif m.get("settle_times_s_max") is not None:
         lines.append(f"  settle after changes (worst) {_fmt(m['settle_times_s_max'], 's', 1)}")
     lines.append(f"  saturated commands {_fmt(m['commands_saturated_fraction'] * 100.0, '%', 1)}")
+    rx, rxp, late = m.get("receiver_error_m"), m.get("receiver_pair_error_m"), m.get("late_formation_error_m")
+    if rx and rx.get("rms") and late:
+        # with a real receiver the formation error is read beside what the receivers cause
+        lines.append(f"  late formation err max {_fmt(late['max'], 'm')}  rms {_fmt(late['rms'], 'm')}  "
+                     f"(last half; receivers: fix error rms {_fmt(rx['rms'], 'm')}, "
+                     f"pair distance error rms {_fmt(rxp['rms'] if rxp else None, 'm')})")
     return lines
 
 
@@ -187,7 +193,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     runs = run_jobs([Job(args.scenario, s, args.setting) for s in seeds], args.jobs, progress)
     for m in runs:
         m.pop("tag", None)
-        m.pop("saturated_share", None)
     result = runs[0] if len(runs) == 1 else aggregate(runs)
     for line in summary_lines(result):
         print(line)

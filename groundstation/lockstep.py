@@ -58,6 +58,7 @@ class RunRecord:
     reached_time_s: float | None
     wall_time_s: float
     errors: list               # refusals from the schedule (text)
+    fix_xy: np.ndarray | None = None   # (T, N, 2) the position each node was given (receiver error included)
 
 
 def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
@@ -115,6 +116,7 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     scale = np.zeros(T)
     version = np.zeros(T, dtype=int)
     cmd_rec = np.zeros((T, n, 2))
+    fix_xy = np.zeros((T, n, 2))
     sat = np.zeros((T, n), dtype=bool)
     act = np.zeros((T, n), dtype=bool)
     changes: list[tuple[float, float]] = []
@@ -163,6 +165,7 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
                 sensor_states[i], (mx, my, myaw, vn, ve) = sensors.sense(
                     sensor_states[i], mx, my, myaw, vn, ve, hp, sensor_rngs[i], dt)
             fix = HullFix(t, mx, my, myaw, math.hypot(vn, ve), vn, ve)
+            fix_xy[k, i] = (mx, my)
             states, rx = box.neighbour_lists()
             nodes[i], out = node_step(nodes[i], node_cfgs[i], t, dt, fix, box.broadcast, box.broadcast_rx_s,
                                       box.formations, states, rx)
@@ -199,4 +202,4 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
         changes.append((ramp_start, steps * dt))
     return RunRecord(sc, seed, rec_t, hull_xy, hull_yaw, leader_xy, slot_xy, ref_xy, scale, version,
                      dict(gs.formations), cmd_rec, sat, act, changes, gs.ref.path_length_m,
-                     gs.status, gs.reason, gs.reached_time_s, wall, errors)
+                     gs.status, gs.reason, gs.reached_time_s, wall, errors, fix_xy)

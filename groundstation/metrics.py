@@ -23,6 +23,16 @@ Definitions (SI; all distances hull centre to hull centre unless stated):
   obstacles.
 - reference_distance_error_m: largest | |hull - reference| - design | over the
   steady window (the paper's figures 13 and 16).
+- late_formation_error_m {max, rms}: |pair distance - design| over the last
+  half of the run (or of the part before the first change), whether or not
+  the formation counts as formed: with a wandering receiver the tolerance of
+  time_to_form_s may never hold, and this is the figure to read then.
+- receiver_error_m {max, rms}: |reported fix - true hull| over the same ticks
+  (lockstep only; null from a tlog, which has no truth).
+- receiver_pair_error_m {max, rms}: | |fix_i - fix_j| - |hull_i - hull_j| |:
+  the part of a pair's distance error that the receivers cause; beside
+  late_formation_error_m it says how much of the formation error is the
+  receivers' and how much the controller's.
 """
 from __future__ import annotations
 
@@ -125,6 +135,16 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
             near &= np.arange(len(t)) >= first_ok[0]
             avoid = _stats(pair_err[near].ravel())
 
+    # the last half before the first change (or of the run): defined even when never formed
+    late = (t >= 0.5 * min(first_change, t[-1])) & win if len(t) else np.zeros(0, dtype=bool)
+    receiver = receiver_pair = None
+    if rec.fix_xy is not None:
+        rx_err = np.hypot(*(rec.fix_xy - rec.hull_xy).transpose(2, 0, 1))
+        receiver = _stats(rx_err[late].ravel())
+        if len(ii):
+            fd = np.hypot(*(rec.fix_xy[:, ii] - rec.fix_xy[:, jj]).transpose(2, 0, 1))
+            receiver_pair = _stats(np.abs(fd - dist)[late].ravel())
+
     has_goal = isinstance(rec.scenario.path, (GoalPath, WaypointPath))
     active = rec.active
     sat_frac = float(np.sum(rec.saturated & active) / max(1, np.sum(active)))
@@ -150,6 +170,9 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
         "settle_times_s": settle,
         "avoidance_formation_error_m": avoid,
         "reference_distance_error_m": float(np.max(ref_err[steady])) if np.any(steady) else None,
+        "late_formation_error_m": _stats(pair_err[late].ravel()) if len(ii) else None,
+        "receiver_error_m": receiver,
+        "receiver_pair_error_m": receiver_pair,
         "final_distances_m": final,
         "status": rec.status,
         "reason": rec.reason,

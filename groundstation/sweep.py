@@ -47,7 +47,7 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Mapping[str, Any]]) -> Any:
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    """Run one job; the metrics, with the job's tag and saturation share added."""
+    """Run one job; the metrics, with the job's tag added."""
     from groundstation.lockstep import simulate
     from groundstation.metrics import compute_metrics
     from groundstation.scenario import load_scenario
@@ -56,8 +56,6 @@ def run_job(job: Job) -> dict[str, Any]:
     rec = simulate(sc, job.seed)
     m = compute_metrics(rec)
     m["tag"] = job.tag
-    active = rec.active
-    m["saturated_share"] = float(rec.saturated[active].mean()) if active.any() else 0.0
     return m
 
 
