@@ -40,6 +40,8 @@ class TrackingParams:
     rho_min_m: float = param(0.3, "m", 0.0, 10.0, "below this the bearing is undefined: steer to the leader's heading")
     velocity_feedforward: bool = param(True, "-", None, None, "steer along leader velocity + K_rho error (default setting)")
     yaw_rate_feedforward: bool = param(True, "-", None, None, "feed the leader's path turn rate forward (default setting)")
+    feedforward_min_speed_m_s: float = param(0.5, "m/s", 0.0, 10.0,
+                                             "the path turn rate is fed forward only while the leader is this fast")
 
 
 @dataclass(frozen=True)
@@ -108,8 +110,12 @@ def track(state: TrackingState, x_m: float, y_m: float, yaw_rad: float, target: 
         want = math.atan2(ey, ex) if rho > params.rho_min_m else target.heading_rad
     if params.yaw_rate_feedforward:
         v2 = target.vx_m_s ** 2 + target.vy_m_s ** 2
-        if v2 > _V_EPS_M_S ** 2:
-            ff_rate = (target.vx_m_s * target.ay_m_s2 - target.vy_m_s * target.ax_m_s2) / v2
+        # only a leader moving along a path has a turn rate to feed forward: a slow one yanked by the
+        # leash or the repulsion has v x a / v^2 of any size and sign, which would hold the heading
+        # against the proportional term (seen: a vessel stuck abeam of a current for 50 s)
+        if v2 > params.feedforward_min_speed_m_s ** 2:
+            ff_rate = clamp((target.vx_m_s * target.ay_m_s2 - target.vy_m_s * target.ax_m_s2) / v2,
+                            -limits.max_yaw_rate_rad_s, limits.max_yaw_rate_rad_s)
     theta_e = wrap_pi(want - yaw_rad)
     w_lim = limits.max_yaw_rate_rad_s
     i_lim = params.integral_limit_rad_s

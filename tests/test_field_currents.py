@@ -23,7 +23,8 @@ def test_half_a_metre_per_second_from_eight_directions():
     for m in run_jobs(jobs):
         assert m["time_to_form_s"] is not None, m["tag"]
         assert m["min_separation_m"] >= 2.5, m["tag"]
-        assert m["tracking_error_m"]["rms"] <= 0.1, m["tag"]
+        rms = m["tracking_error_m"]["rms"]
+        assert rms is not None and rms <= 0.1, (m["tag"], m["time_to_form_s"], rms)   # None: formed too late
 
 
 def test_without_the_drift_estimate_a_current_leaves_the_trail():
