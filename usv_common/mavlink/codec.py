@@ -4,16 +4,31 @@ SI and the fleet frame inside; MAVLink's own units only here.  Decoders
 validate every field (finite, in range) and return None for a message to
 reject; the caller counts rejections.  One FleetCodec per link endpoint
 (its own MAVLink object: sequence numbers, signing), no module globals.
+
+Encoding never raises: :meth:`FleetCodec.pack` brings every field of any
+message of the dialect within its wire type's range first (integers clamped
+to the type, floats beyond float32 clamped to +-FLT_MAX, arrays padded or cut
+to their length; counted in ``clamped``), and a message that still cannot be
+packed (NaN in an integer field, a value of the wrong kind) is dropped: b""
+and counted in ``dropped``.  PX4 reports custom_mode values above 255, so a
+relayed mode must never reach a uint8 field unchecked.
 """
 from __future__ import annotations
 
+import logging
 import math
+import numbers
+import struct
+import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 from usv_common.mavlink import dialect
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
+from usv_common.ratelimit import RateLimitedLog
 from usv_common.virtual_structure import Shape, StructureFrame
+
+log = logging.getLogger(__name__)
 
 CHUNK = 12                 # slots per USV_SHAPE message (array size in usvfleet.xml)
 NO_SLOT = 255
@@ -22,8 +37,115 @@ MAX_ABS_SPEED = 100.0      # m/s, m/s^2, rad/s: anything larger is corrupt
 MAX_SCALE = 100.0
 
 
+FLT_MAX = 3.4028234663852886e38   # largest finite float32
+_INT_RANGES = {"int8_t": (-(1 << 7), (1 << 7) - 1), "uint8_t": (0, (1 << 8) - 1),
+               "int16_t": (-(1 << 15), (1 << 15) - 1), "uint16_t": (0, (1 << 16) - 1),
+               "int32_t": (-(1 << 31), (1 << 31) - 1), "uint32_t": (0, (1 << 32) - 1),
+               "int64_t": (-(1 << 63), (1 << 63) - 1), "uint64_t": (0, (1 << 64) - 1),
+               "uint8_t_mavlink_version": (0, (1 << 8) - 1)}
+# what struct raises (or an argument list raises) for a value outside its field's type
+PACK_ERRORS = (struct.error, OverflowError, TypeError, ValueError, IndexError, AttributeError)
+
+
+class UnpackableField(ValueError):
+    """A field value with no encoding in its wire type (NaN or inf in an integer, not a number at all)."""
+
+
 def _finite(*v: float) -> bool:
     return all(math.isfinite(x) for x in v)
+
+
+def _fit_scalar(ftype: str, v: Any) -> Any:
+    """v within the range of the MAVLink type ftype (clamped); UnpackableField if it has no value there."""
+    rng = _INT_RANGES.get(ftype)
+    if rng is not None:
+        if isinstance(v, numbers.Integral):
+            v = int(v)
+        elif isinstance(v, numbers.Real):
+            if not math.isfinite(v):
+                raise UnpackableField(f"{v!r} in an {ftype} field")
+            v = int(v)
+        else:
+            raise UnpackableField(f"{type(v).__name__} in an {ftype} field")
+        return min(max(v, rng[0]), rng[1])
+    if ftype in ("float", "double"):
+        if not isinstance(v, numbers.Real):
+            raise UnpackableField(f"{type(v).__name__} in a {ftype} field")
+        v = float(v)
+        if ftype == "float" and math.isfinite(v):
+            return min(max(v, -FLT_MAX), FLT_MAX)
+        return v
+    return v
+
+
+def fit_fields(msg: Any) -> int:
+    """Bring every field of a pymavlink message within its wire type, in place; the number of fields changed.
+
+    Raises UnpackableField when a value cannot be represented (the message must then be dropped).
+    """
+    cls = type(msg)
+    types = dict(zip(cls.fieldnames, cls.fieldtypes))
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+    changed = 0
+    for name in cls.fieldnames:
+        ftype, alen = types[name], lengths.get(name, 0)
+        if ftype == "char":
+            raw_name = f"_{name}_raw"
+            raw = getattr(msg, raw_name, getattr(msg, name))
+            if isinstance(raw, str):
+                setattr(msg, raw_name, raw.encode("ascii", "replace"))
+                changed += 1
+            elif not isinstance(raw, (bytes, bytearray)):
+                raise UnpackableField(f"{type(raw).__name__} in the char field {name}")
+            continue
+        v = getattr(msg, name)
+        if alen:
+            seq = list(v) if isinstance(v, (list, tuple, bytes, bytearray)) else [v]
+            fitted = [_fit_scalar(ftype, x) for x in seq[:alen]] + [0] * max(0, alen - len(seq))
+            if fitted != list(v if isinstance(v, (list, tuple, bytes, bytearray)) else [v]):
+                setattr(msg, name, fitted)
+                changed += 1
+        else:
+            fitted = _fit_scalar(ftype, v)
+            if fitted != v or type(fitted) is not type(v):
+                setattr(msg, name, fitted)
+                changed += 1
+    return changed
+
+
+@dataclass
+class PackCounters:
+    """What encoding had to mend or refuse at one endpoint."""
+
+    clamped: int = 0    # messages sent with at least one field brought within its type's range
+    dropped: int = 0    # messages not sent: a field with no value in its type
+
+
+def pack_fitted(msg: Any, mav: Any, counters: PackCounters, warn: RateLimitedLog | None = None) -> bytes:
+    """msg packed by mav; out-of-range fields clamped first if needed; b"" (counted) if it cannot be packed.
+
+    The first attempt packs as is (no cost for ordinary traffic): a failed
+    struct pack happens before pymavlink touches the sequence number or the
+    signing timestamp, so retrying after clamping is safe.
+    """
+    try:
+        return bytes(msg.pack(mav))
+    except PACK_ERRORS:
+        pass
+    kind = msg.get_type() if hasattr(msg, "get_type") else type(msg).__name__
+    try:
+        fit_fields(msg)
+        buf = bytes(msg.pack(mav))
+    except PACK_ERRORS as exc:
+        counters.dropped += 1
+        if warn is not None:
+            warn.warn(time.monotonic(), f"drop {kind}", "%s not sent: a field has no value in its type (%s)",
+                      kind, exc)
+        return b""
+    counters.clamped += 1
+    if warn is not None:
+        warn.warn(time.monotonic(), f"clamp {kind}", "%s sent with fields clamped to their types' ranges", kind)
+    return buf
 
 
 @dataclass
@@ -33,12 +155,14 @@ class FleetCodec:
     system_id: int
     component_id: int
     mod: Any = field(default=None, repr=False)
+    pack_counters: PackCounters = field(default_factory=PackCounters)
 
     def __post_init__(self) -> None:
         if self.mod is None:
             self.mod = dialect.load()
         self.mav = self.mod.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
         self.mav.robust_parsing = True
+        self._warn = RateLimitedLog(log)
 
     # ------------------------------------------------------------ encode
     def structure(self, bc: StructureBroadcast) -> Any:
@@ -77,7 +201,11 @@ class FleetCodec:
                                                           int(round(alt_m * 1000.0)), int(time_s * 1e6))
 
     def pack(self, msg: Any) -> bytes:
-        return bytes(msg.pack(self.mav))
+        """msg's bytes, every field within its type (clamped, counted); b"" if it cannot be packed (counted).
+
+        Never raises: callers send b"" as nothing (FleetSocket.send skips it).
+        """
+        return pack_fitted(msg, self.mav, self.pack_counters, self._warn)
 
     def parse(self, data: bytes) -> list[Any]:
         """Every message in data (robust: bad bytes are returned as BAD_DATA messages)."""
@@ -172,4 +300,4 @@ class ShapeAssembler:
 
 def encode_all(codec: FleetCodec, msgs: Iterable[Any]) -> bytes:
     """Pack several messages into one buffer."""
-    return b"".join(codec.pack(m) for m in msgs)
+    return b"".join(codec.pack(m) for m in msgs)   # a dropped message adds nothing
