@@ -108,8 +108,15 @@ class Onboard:
         self._drive(now, out.active, out.command.speed_m_s, out.command.yaw_rate_rad_s)
         if now >= self._next_state_s:
             self._next_state_s = now + self.state_period_s
-            self.fleet.send(self.codec.pack(self.codec.state(out.state_msg)))
-            self.counters.states_sent += 1
+            try:
+                self.fleet.send(self.codec.pack(self.codec.state(out.state_msg)))
+                self.counters.states_sent += 1
+            except (ValueError, OverflowError, TypeError) as exc:   # a value with no encoding: drop, count, go on
+                self._count("state_not_sent")
+                self._warn.warn(now, "state", "USV_STATE not sent: %r", exc)
+
+    def _count(self, what: str) -> None:
+        self.counters.extra[what] = self.counters.extra.get(what, 0) + 1
 
     # ------------------------------------------------------------ vehicle
     def _mission(self, now: float) -> MissionState | None:
@@ -177,10 +184,9 @@ class Onboard:
                 if now < self._next_gcs.get(kind, -math.inf):
                     continue
                 self._next_gcs[kind] = now + self.gcs_period_s
-            try:
-                self.fleet.send(self.relay_codec.pack(m))
-            except Exception as exc:  # a message we cannot re-pack is not worth the loop
-                log.debug("relay %s: %r", kind, exc)
+            # the codec clamps what exceeds its type (PX4's custom_mode > 255 is fine in HEARTBEAT's uint32,
+            # not in a uint8) and drops what it cannot pack, counting both: nothing raises into the loop
+            self.fleet.send(self.relay_codec.pack(m))
 
     def _housekeeping(self, now: float) -> None:
         v = self.vehicle.view

@@ -6,11 +6,25 @@ MAV_CMD_SET_MESSAGE_INTERVAL for telemetry rates, and
 SET_POSITION_TARGET_LOCAL_NED with type_mask 1511 in MAV_FRAME_BODY_NED for
 forward speed and turn rate.  GLOBAL_POSITION_INT and ATTITUDE give the fix,
 converted to the fleet frame about the formation origin.
+
+Only the autopilot is heard.  On UDP the link is locked to one peer: for
+``udpout:HOST:PORT`` exactly that address (and the socket is bound to the
+loopback interface when HOST is loopback); for a listening ``udpin`` port the
+first address a vehicle heartbeat of the expected system id came from, for
+the rest of the run.  Datagrams from anywhere else are dropped before parsing.
+On every transport, messages from a system id other than the vehicle's (by
+default this companion's own: a companion computer shares its autopilot's
+system id) are dropped.  Both are counted in ``rejected``.  Outgoing messages
+are packed with their fields clamped to their types (usv_common.mavlink.codec),
+and one that cannot be packed is dropped and counted, never raised.
 """
 from __future__ import annotations
 
 import logging
 import math
+import socket
+import time
+from collections import Counter
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -19,6 +33,8 @@ from pymavlink import mavutil
 from onboard.node import HullFix
 from usv_common.geo import Origin
 from usv_common.mavlink import dialect
+from usv_common.mavlink.codec import PACK_ERRORS, PackCounters, fit_fields
+from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
@@ -59,21 +75,41 @@ class VehicleView:
         return HullFix(min(self.gpi_rx_s, self.attitude_rx_s), x, y, self.yaw_rad, self.speed_m_s)
 
 
+Addr = tuple[str, int]
+
+
 class VehicleLink:
-    """A pymavlink connection with its own MAVLink 2 codec of the fleet dialect."""
+    """A pymavlink connection with its own MAVLink 2 codec of the fleet dialect.
 
-    MAX_READS = 256
+    sysid: this companion's system id; vehicle_sysid: the autopilot's (default: the same).
+    """
 
-    def __init__(self, connection: str, sysid: int, compid: int = COMPANION_COMPONENT) -> None:
+    MAX_READS = 256          # datagrams parsed per poll
+    MAX_REFUSED = 4096       # datagrams from a stranger dropped per poll (a recvfrom each, no parsing)
+
+    def __init__(self, connection: str, sysid: int, compid: int = COMPANION_COMPONENT,
+                 vehicle_sysid: int | None = None) -> None:
         self.connection = connection
         mod = dialect.load()
         self.mod = mod
+        self.vehicle_sysid = sysid if vehicle_sysid is None else vehicle_sysid
+        self.rejected: Counter[str] = Counter()
+        self.pack_counters = PackCounters()
+        self._warn = RateLimitedLog(log)
         self.conn = mavutil.mavlink_connection(connection, source_system=sysid, source_component=compid,
                                                autoreconnect=True)
+        self.peer: Addr | None = None            # UDP: the only address heard (None: not locked yet)
+        self._udp = isinstance(self.conn, mavutil.mavudp)
+        if self._udp and not self.conn.udp_server and not self.conn.broadcast:
+            host, port = self.conn.destination_addr
+            self.peer = (socket.gethostbyname(host), int(port))
+            if self.peer[0].startswith("127."):
+                self.conn.port.bind(("127.0.0.1", 0))   # not reachable from other hosts at all
         self.conn.mav = mod.MAVLink(self.conn, srcSystem=sysid, srcComponent=compid)
         self.conn.mav.robust_parsing = True
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.conn.first_byte = False
+        self._last_addr: Addr = ("", 0)
         self.view = VehicleView()
         self.bad = 0
         self.rate_acks: dict[int, int] = {}
@@ -94,16 +130,25 @@ class VehicleLink:
         """Handle every pending message; return them (for logs)."""
         got = []
         mav = self.conn.mav
-        datagrams = isinstance(self.conn, mavutil.mavudp)
-        for _ in range(self.MAX_READS):
+        datagrams = self._udp
+        refused = 0
+        reads = 0
+        while reads < self.MAX_READS:
             try:
-                data = self.conn.recv(65535)
+                data = self._recv()
             except Exception as exc:  # serial hiccups, a vanished device: count and go on
                 self.bad += 1
                 log.debug("vehicle recv: %r", exc)
                 break
+            if data is None:
+                # a stranger's datagram, dropped unparsed; bounded so a flood cannot hold the loop
+                refused += 1
+                if refused >= self.MAX_REFUSED:
+                    break
+                continue
             if not data:
                 break
+            reads += 1
             try:
                 msgs = mav.parse_buffer(data) or []
             except Exception as exc:  # a malformed frame must not stop the loop
@@ -120,6 +165,15 @@ class VehicleLink:
                 if kind == "BAD_DATA":
                     self.bad += 1
                     continue
+                if msg.get_srcSystem() != self.vehicle_sysid:
+                    self.rejected["sysid"] += 1
+                    self._warn.warn(now_s, "sysid", "vehicle link: dropped %s from system %d (the vehicle is %d)",
+                                    kind, msg.get_srcSystem(), self.vehicle_sysid)
+                    continue
+                if self._udp and self.peer is None:
+                    if kind != "HEARTBEAT" or msg.type in GCS_TYPES or msg.get_srcComponent() == COMPANION_COMPONENT:
+                        continue   # not locked yet: only a vehicle heartbeat names the peer
+                    self._lock(self._last_addr)
                 h = self._handlers.get(kind)
                 if h is not None:
                     try:
@@ -129,6 +183,32 @@ class VehicleLink:
                         log.debug("vehicle handler %s: %r", kind, exc)
                 got.append(msg)
         return got
+
+    def _recv(self) -> bytes | None:
+        """One datagram (b"" if none), or None for one from an address other than the locked peer."""
+        if not self._udp:
+            return self.conn.recv(65535)
+        try:
+            data, addr = self.conn.port.recvfrom(65535)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except ConnectionRefusedError:   # an ICMP port unreachable for an earlier send
+            return b""
+        if self.peer is not None and addr[:2] != self.peer:
+            self.rejected["address"] += 1
+            self._warn.warn(time.monotonic(), "address", "vehicle link: dropped datagrams from %s:%d (the "
+                            "vehicle is %s:%d)", addr[0], addr[1], *self.peer)
+            return None
+        self._last_addr = (addr[0], int(addr[1]))
+        return data
+
+    def _lock(self, addr: Addr) -> None:
+        """A listening UDP link: from now on only addr is heard, and only addr is sent to."""
+        self.peer = addr
+        self.conn.clients = {addr}
+        self.conn.clients_last_alive = {addr: time.time()}
+        self.conn.last_address = addr
+        log.info("vehicle link locked to %s:%d", *addr)
 
     def _is_vehicle(self, msg: Any) -> bool:
         return self.view.sysid is not None and msg.get_srcSystem() == self.view.sysid
@@ -181,9 +261,23 @@ class VehicleLink:
         return (self.view.sysid or 1), self.view.compid
 
     def _send(self, msg: Any) -> None:
+        mav = self.conn.mav
         try:
-            self.conn.mav.send(msg)
+            try:
+                mav.send(msg)
+                return
+            except PACK_ERRORS:
+                pass   # a field outside its type: struct refused before anything was written or counted
+            try:
+                fit_fields(msg)
+            except ValueError as exc:
+                self.pack_counters.dropped += 1
+                self._warn.warn(time.monotonic(), "drop", "vehicle link: %s not sent: %s", msg.get_type(), exc)
+                return
+            mav.send(msg)
+            self.pack_counters.clamped += 1
         except Exception as exc:  # a dead link must not kill the loop; staleness is seen by the caller
+            self.pack_counters.dropped += 1
             log.debug("vehicle send: %r", exc)
 
     def set_mode(self, mode: int) -> None:
