@@ -10,7 +10,13 @@ first 6 bytes of SHA-256(key + header + payload + crc + link id + timestamp).
 A receiver with the key accepts a packet only if that signature matches and
 its timestamp is newer than the last one accepted from the same stream
 (link id, system id, component id); a stream it has not heard yet must be
-no more than a minute older than its own clock.  So: authenticity and
+no more than a minute older than its own clock, and never older than the
+receiver's own start (less RESTART_MARGIN_S): a receiver restarted with
+the same key has forgotten its stream table, and without that rule any
+genuine packet of the last minute (an ABORT captured in an earlier mission)
+would be accepted again.  A sender whose clock lags the receiver's by more
+than the margin is refused (counted as stale) until its clock passes the
+receiver's start.  So: authenticity and
 integrity of each packet and protection against replay.  Not: secrecy (the
 payload is in clear), nor anything once the key is stolen.
 
@@ -71,6 +77,7 @@ EPOCH_2015_UNIX_S = 1420070400        # 2015-01-01 00:00:00 UTC
 TIMESTAMP_UNITS_PER_S = 100_000       # 10 us units
 TIMESTAMP_MAX = (1 << 48) - 1
 NEW_STREAM_WINDOW = 60 * TIMESTAMP_UNITS_PER_S   # a new stream may lag our clock by one minute
+RESTART_MARGIN_S = 2.0                # ... but not predate our own start by more than this (in flight, clock skew)
 MAX_STREAMS = 4096                    # genuine streams remembered (only key holders can add one)
 _HEX_KEY = re.compile(r"[0-9a-fA-F]{64}")
 _TS = struct.Struct("<IH")            # 48-bit little-endian timestamp as low 32 + high 16
@@ -163,6 +170,7 @@ class SigningCounters:
     replayed: int = 0        # genuine signature, timestamp not newer than the stream's last (replay, duplicate,
                              # or reordered in flight)
     stale: int = 0           # genuine signature from a stream not heard yet, more than a minute behind our clock
+                             # or older than our own start (a replay to a restarted receiver)
     unknown_id: int = 0      # a message id the dialect does not know: pymavlink checks nothing, so we refuse
 
     @property
@@ -187,6 +195,9 @@ class SigningState:
         self.sign_outgoing = sign_outgoing
         self._wall_clock = wall_clock
         self._timestamp = 0 if initial_timestamp is None else int(initial_timestamp)
+        # nothing signed before we started (less a margin) can be a stream we should accept: see module doc
+        self.start_timestamp = max(0, signing_timestamp(wall_clock())
+                                   - int(RESTART_MARGIN_S * TIMESTAMP_UNITS_PER_S))
         self.stream_timestamps: dict[tuple[int, int, int], int] = {}
         self.counters = SigningCounters()
         self._allow_unsigned = allow_unsigned
@@ -246,7 +257,7 @@ class SigningState:
             if ts <= last:
                 self.counters.replayed += 1
                 return False
-        elif ts + NEW_STREAM_WINDOW < self.timestamp:
+        elif ts + NEW_STREAM_WINDOW < self.timestamp or ts < self.start_timestamp:
             self.counters.stale += 1
             return False
         elif len(self.stream_timestamps) >= MAX_STREAMS:
