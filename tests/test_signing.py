@@ -326,7 +326,9 @@ def test_unknown_message_ids_do_not_pass_a_signed_link(pair: Pair) -> None:
     pair.vessel.send(state_packet(codec, 1.0))
     got = drain(pair.gs, 2)
     assert [m.get_type() for m in got] == ["USV_STATE"]
-    assert pair.gs.counters.rx_unknown_id == 1 and pair.gs.counters.rx_bad == 0
+    # unsigned, so the socket's cheap check drops it before the parser (which would count it as unknown_id)
+    c = pair.gs.counters
+    assert c.rx_unknown_id + c.rx_unsigned == 1 and c.rx_rejected_signing == 1 and c.rx_bad == 0
 
 
 def test_a_signed_codec_parser_refuses_unknown_ids_but_an_unsigned_one_passes_them() -> None:

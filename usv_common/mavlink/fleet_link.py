@@ -21,6 +21,18 @@ codec needs the key too; both sides of every process need it::
     codec = FleetCodec(sysid, compid)
     fleet.sign_outgoing(codec.mav)    # outgoing: signed (= enable_signing(codec.mav, key, link_id))
 
+Floods (bounded receive work): recv() reads at most MAX_DATAGRAMS_PER_POLL
+datagrams, hands at most MAX_PARSED_PER_POLL of them to pymavlink's parser,
+and stops after RECV_BUDGET_S of work; the rest wait for the next call, so a
+flood costs a loop a bounded slice of each tick.  Before parsing, each datagram
+is checked cheaply: a ``udpout`` socket is connected to its remote (the kernel
+drops datagrams from elsewhere; where connect is refused, they are dropped
+here, counted in rx_refused_address); the first frame must start with a
+MAVLink magic byte and fit in the datagram (else rx_bad); with a key it must
+carry the signed flag (else rx_unsigned) and its signature must match (else
+rx_bad_signature; one SHA-256, no parsing).  rx_prefiltered counts what these
+checks dropped, rx_deferred the polls that stopped on the budget.
+
 Raw packets forwarded unchanged (the ground station relaying vessel states)
 keep their sender's signature, which the final receiver checks.  A keyed
 socket counts in tx_unsigned the datagrams it is asked to send unsigned (a
@@ -28,19 +40,25 @@ codec left without the key), warns once, and sends them anyway.
 """
 from __future__ import annotations
 
+import hashlib
+import hmac
 import logging
 import re
 import socket
+import time
 from dataclasses import dataclass
 from typing import Any
 
 from usv_common.errors import ConfigError
 from usv_common.mavlink import dialect
-from usv_common.mavlink.signing import SigningState, enable_signing, is_signed_frame
+from usv_common.mavlink.signing import (IFLAG_SIGNED, MAVLINK2_STX, SIGNATURE_BLOCK_LEN, SigningState,
+                                        enable_signing, is_signed_frame)
 
 log = logging.getLogger(__name__)
 _CONN = re.compile(r"^(?P<mode>udpin|udpout):(?P<host>[^:]+):(?P<port>\d{1,5})$")
 Addr = tuple[str, int]
+MAVLINK1_STX = 0xFE
+V2_HEADER_LEN, V1_HEADER_LEN, CRC_LEN = 10, 6, 2
 
 
 @dataclass
@@ -60,6 +78,9 @@ class LinkCounters:
     tx_bytes: int = 0
     tx_errors: int = 0
     tx_unsigned: int = 0       # with a key: datagrams sent that were not signed (a codec without the key)
+    rx_refused_address: int = 0   # udpout: datagrams from an address other than the remote, dropped unparsed
+    rx_prefiltered: int = 0    # datagrams dropped by the cheap checks before parsing (also counted by reason)
+    rx_deferred: int = 0       # polls that stopped on their budget with datagrams possibly still queued
 
     @property
     def rx_rejected_signing(self) -> int:
@@ -83,7 +104,10 @@ class FleetSocket:
     codecs by :meth:`sign_outgoing`.
     """
 
-    MAX_DATAGRAMS_PER_POLL = 512
+    MAX_DATAGRAMS_PER_POLL = 4096     # read per recv(); the cheap checks cost ~1 us each
+    MAX_PARSED_PER_POLL = 256         # handed to pymavlink's parser per recv() (tens of us each)
+    RECV_BUDGET_S = 0.003             # CPU time one recv() may spend (checked every BUDGET_STRIDE datagrams)
+    BUDGET_STRIDE = 32
 
     def __init__(self, connection: str, mod: Any = None, *, key: bytes | None = None, link_id: int = 0) -> None:
         self.mode, host, port = parse_connection(connection)
@@ -105,6 +129,12 @@ class FleetSocket:
         else:
             self.remote = (host, port)
             self.sock.bind(("127.0.0.1" if host.startswith("127.") else "0.0.0.0", 0))
+            try:
+                # only the remote is heard: the kernel drops everyone else's datagrams, at no cost to us
+                self.sock.connect(self.remote)
+                self.remote = self.sock.getpeername()[:2]
+            except OSError as exc:   # e.g. no route yet: filter by address in recv() instead
+                log.info("fleet link %s: not connected (%s); filtering by address", connection, exc)
 
     @property
     def address(self) -> str:
@@ -132,13 +162,54 @@ class FleetSocket:
         self.rx.buf_index = 0
         self.rx.expected_length = self.mod.HEADER_LEN_V1 + 2
 
+    def _precheck(self, data: bytes, addr: Addr) -> bool:
+        """Cheap checks before parsing (see the module doc); False: dropped and counted."""
+        c = self.counters
+        if self.mode == "udpout" and addr[:2] != self.remote:
+            c.rx_refused_address += 1
+            return False
+        n = len(data)
+        stx = data[0] if n else 0
+        if stx == MAVLINK2_STX and n >= V2_HEADER_LEN + CRC_LEN:
+            signed = bool(data[2] & IFLAG_SIGNED)
+            end = V2_HEADER_LEN + data[1] + CRC_LEN + (SIGNATURE_BLOCK_LEN if signed else 0)
+            if end > n:
+                c.rx_bad += 1
+                return False
+        elif stx == MAVLINK1_STX and n >= V1_HEADER_LEN + CRC_LEN:
+            signed, end = False, V1_HEADER_LEN + data[1] + CRC_LEN
+            if end > n:
+                c.rx_bad += 1
+                return False
+        else:
+            c.rx_bad += 1
+            return False
+        sg = self.signing
+        if sg is None or sg.secret_key is None:
+            return True
+        if not signed:
+            sg.counters.unsigned += 1
+            return False
+        want = hashlib.sha256(sg.secret_key + data[:end - 6]).digest()[:6]
+        if not hmac.compare_digest(want, data[end - 6:end]):
+            sg.counters.bad_signature += 1
+            return False
+        return True
+
     def recv(self) -> list[tuple[Any, Addr]]:
-        """Every message that arrived, with its sender's address; BAD_DATA is counted, not returned.
+        """Messages that arrived, with their senders' addresses; BAD_DATA is counted, not returned.
 
         With a key, only messages whose signature was verified are returned.
+        Bounded work per call (see the module doc): what is left stays queued.
         """
         out: list[tuple[Any, Addr]] = []
-        for _ in range(self.MAX_DATAGRAMS_PER_POLL):
+        c = self.counters
+        parsed = 0
+        t0 = time.perf_counter()
+        for k in range(self.MAX_DATAGRAMS_PER_POLL):
+            if k % self.BUDGET_STRIDE == self.BUDGET_STRIDE - 1 and time.perf_counter() - t0 > self.RECV_BUDGET_S:
+                c.rx_deferred += 1
+                break
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
@@ -146,24 +217,31 @@ class FleetSocket:
             except OSError as exc:  # e.g. ICMP port unreachable surfacing on Linux
                 log.debug("fleet recv: %s", exc)
                 continue
-            self.counters.rx_datagrams += 1
-            self.counters.rx_bytes += len(data)
+            c.rx_datagrams += 1
+            c.rx_bytes += len(data)
+            if not self._precheck(data, addr):
+                c.rx_prefiltered += 1
+                continue
             try:
                 msgs = self.rx.parse_buffer(data) or []
             except Exception as exc:  # a malformed frame must never take the loop down
                 log.debug("fleet parser error: %r", exc)
-                self.counters.rx_bad += 1
+                c.rx_bad += 1
                 msgs = []
             self._reset()
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
                     if getattr(m, "reason", "") != "Invalid signature":
-                        self.counters.rx_bad += 1
+                        c.rx_bad += 1
                     continue
-                self.counters.rx_messages += 1
+                c.rx_messages += 1
                 out.append((m, addr))
+            parsed += 1
+            if parsed >= self.MAX_PARSED_PER_POLL:
+                c.rx_deferred += 1
+                break
         if self.signing is not None:
-            sc, c = self.signing.counters, self.counters
+            sc = self.signing.counters
             c.rx_unsigned, c.rx_bad_signature, c.rx_replayed, c.rx_stale, c.rx_unknown_id = (
                 sc.unsigned, sc.bad_signature, sc.replayed, sc.stale, sc.unknown_id)
         return out
@@ -171,7 +249,7 @@ class FleetSocket:
     def send(self, data: bytes, addr: Addr | None = None) -> None:
         """Send one datagram to addr (or the fixed remote); errors are counted, not raised."""
         target = addr if addr is not None else self.remote
-        if target is None:
+        if target is None or not data:   # b"": a message the codec could not pack (counted there)
             return
         if self._key is not None and not is_signed_frame(data):
             self.counters.tx_unsigned += 1
