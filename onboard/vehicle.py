@@ -85,7 +85,7 @@ class VehicleLink:
     """
 
     MAX_READS = 256          # datagrams parsed per poll
-    MAX_REFUSED = 4096       # datagrams from a stranger dropped per poll (a recvfrom each, no parsing)
+    MAX_REFUSED = 1024       # datagrams from a stranger dropped per poll (a recvfrom each, no parsing)
 
     def __init__(self, connection: str, sysid: int, compid: int = COMPANION_COMPONENT,
                  vehicle_sysid: int | None = None) -> None:
@@ -105,6 +105,10 @@ class VehicleLink:
             self.peer = (socket.gethostbyname(host), int(port))
             if self.peer[0].startswith("127."):
                 self.conn.port.bind(("127.0.0.1", 0))   # not reachable from other hosts at all
+            try:
+                self.conn.port.connect(self.peer)       # the kernel drops everyone else's datagrams
+            except OSError as exc:                      # e.g. no route yet: filtered by address in poll()
+                log.info("vehicle link %s: not connected (%s); filtering by address", connection, exc)
         self.conn.mav = mod.MAVLink(self.conn, srcSystem=sysid, srcComponent=compid)
         self.conn.mav.robust_parsing = True
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"

@@ -178,9 +178,12 @@ def test_udpout_vehicle_link_drops_a_strangers_heartbeat_and_a_wrong_system_id()
         assert me[0] == "127.0.0.1"                          # bound to loopback, not 0.0.0.0
         stranger.sendto(_heartbeat(1, 1000), me)             # the attacker: right sysid, wrong address
         autopilot.sendto(_heartbeat(7, 1000), me)            # the right address, another system
-        _poll_until(link, lambda: link.rejected["address"] >= 1 and link.rejected["sysid"] >= 1)
+        _poll_until(link, lambda: link.rejected["sysid"] >= 1)
+        time.sleep(0.05)
+        link.poll(time.monotonic())
         assert link.view.sysid is None and link.view.mode is None
-        assert link.rejected["address"] == 1 and link.rejected["sysid"] == 1
+        # the stranger's datagram is dropped by the kernel (connected socket), or here if connect was refused
+        assert link.rejected["address"] <= 1 and link.rejected["sysid"] == 1
         autopilot.sendto(_heartbeat(1, 15), me)              # the vehicle itself
         _poll_until(link, lambda: link.view.mode is not None)
         assert link.view.sysid == 1 and link.view.mode == 15
