@@ -140,7 +140,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if key_file:
             from usv_common.mavlink.signing import load_key
             key = load_key(key_file)
-        fleet_sock = FleetSocket(fleet, key=key)
+        # the signing stream table survives a restart: a replay of what this vessel accepted before is refused
+        streams = f"{key_file}.onboard-{cfg.vessel}.streams" if key_file else None
+        fleet_sock = FleetSocket(fleet, key=key, stream_state_path=streams)
     except ConfigError as exc:
         print(f"usv-onboard: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -299,3 +299,28 @@ def test_the_parse_budget_is_honoured_for_genuine_looking_traffic() -> None:
     finally:
         vessel.close()
         gs.close()
+
+
+def test_a_restarted_receiver_with_a_stream_table_refuses_a_replay_captured_just_before(tmp_path: Any) -> None:
+    """Within the start margin only the saved stream table can tell: the packet was accepted before."""
+    path = str(tmp_path / "key.streams")
+    gs_codec = FleetCodec(GS_SYSID, 190)
+    enable_signing(gs_codec.mav, KEY)
+    first = gs_codec.pack(gs_codec.structure(StructureBroadcast(5.0, MissionState.ABORTED, 1, FRAME)))
+    before = FleetCodec(1, 191)
+    s1 = enable_signing(before.mav, KEY, state_path=path)
+    assert [m.get_type() for m in before.parse(first)] == ["USV_STRUCTURE"]
+    s1.save_state(force=True)                              # as FleetSocket.close() does, and every second
+    assert os.stat(path).st_mode & 0o077 == 0
+    after = FleetCodec(1, 191)                             # restarted within the start margin
+    s2 = enable_signing(after.mav, KEY, state_path=path)
+    assert [m.get_type() for m in after.parse(first)] == ["BAD_DATA"] and s2.counters.replayed == 1
+    nxt = gs_codec.pack(gs_codec.structure(StructureBroadcast(5.1, MissionState.RUNNING, 1, FRAME)))
+    assert [m.get_type() for m in after.parse(nxt)] == ["USV_STRUCTURE"]
+
+
+def test_a_malformed_stream_table_is_ignored_not_fatal(tmp_path: Any) -> None:
+    path = tmp_path / "key.streams"
+    path.write_bytes(b"\xff{not json")
+    state = enable_signing(FleetCodec(1, 191).mav, KEY, state_path=str(path))
+    assert state.stream_timestamps == {}

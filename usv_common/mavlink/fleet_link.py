@@ -101,7 +101,8 @@ class FleetSocket:
 
     key: the fleet's 32-byte signing key, or None for no signing (then
     everything well formed is accepted).  link_id: the link id given to
-    codecs by :meth:`sign_outgoing`.
+    codecs by :meth:`sign_outgoing`.  stream_state_path: keep the signing
+    stream table in this file across restarts (replays to a restarted receiver).
     """
 
     MAX_DATAGRAMS_PER_POLL = 4096     # read per recv(); the cheap checks cost ~1 us each
@@ -109,7 +110,8 @@ class FleetSocket:
     RECV_BUDGET_S = 0.003             # CPU time one recv() may spend (checked every BUDGET_STRIDE datagrams)
     BUDGET_STRIDE = 32
 
-    def __init__(self, connection: str, mod: Any = None, *, key: bytes | None = None, link_id: int = 0) -> None:
+    def __init__(self, connection: str, mod: Any = None, *, key: bytes | None = None, link_id: int = 0,
+                 stream_state_path: str | None = None) -> None:
         self.mode, host, port = parse_connection(connection)
         self.mod = mod if mod is not None else dialect.load()
         self.rx = self.mod.MAVLink(None)
@@ -118,7 +120,8 @@ class FleetSocket:
         self._key = key
         self.link_id = link_id
         # checks only: this parser never packs
-        self.signing: SigningState | None = (enable_signing(self.rx, key, link_id, sign_outgoing=False)
+        self.signing: SigningState | None = (enable_signing(self.rx, key, link_id, sign_outgoing=False,
+                                                            state_path=stream_state_path)
                                              if key is not None else None)
         self._warned_tx_unsigned = False
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -266,4 +269,6 @@ class FleetSocket:
             log.debug("fleet send to %s: %s", target, exc)
 
     def close(self) -> None:
+        if self.signing is not None:
+            self.signing.save_state(force=True)
         self.sock.close()

@@ -16,7 +16,10 @@ the same key has forgotten its stream table, and without that rule any
 genuine packet of the last minute (an ABORT captured in an earlier mission)
 would be accepted again.  A sender whose clock lags the receiver's by more
 than the margin is refused (counted as stale) until its clock passes the
-receiver's start.  So: authenticity and
+receiver's start.  With ``state_path`` the stream table is also kept in
+a small file (next to the key file, mode 0600, written atomically at most
+once per STATE_SAVE_PERIOD_S) and read back at start, so a restarted
+receiver refuses even what was captured in the moments before its restart.  So: authenticity and
 integrity of each packet and protection against replay.  Not: secrecy (the
 payload is in clear), nor anything once the key is stolen.
 
@@ -53,6 +56,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import json
 import logging
 import os
 import re
@@ -79,6 +83,8 @@ TIMESTAMP_MAX = (1 << 48) - 1
 NEW_STREAM_WINDOW = 60 * TIMESTAMP_UNITS_PER_S   # a new stream may lag our clock by one minute
 RESTART_MARGIN_S = 2.0                # ... but not predate our own start by more than this (in flight, clock skew)
 MAX_STREAMS = 4096                    # genuine streams remembered (only key holders can add one)
+STATE_SAVE_PERIOD_S = 1.0             # the stream table is written at most this often
+MAX_STATE_FILE_BYTES = 1 << 20
 _HEX_KEY = re.compile(r"[0-9a-fA-F]{64}")
 _TS = struct.Struct("<IH")            # 48-bit little-endian timestamp as low 32 + high 16
 
@@ -187,7 +193,7 @@ class SigningState:
 
     def __init__(self, key: bytes, link_id: int = 0, initial_timestamp: int | None = None,
                  wall_clock: Callable[[], float] = time.time, sign_outgoing: bool = True,
-                 allow_unsigned: Callable[[int], bool] | None = None) -> None:
+                 allow_unsigned: Callable[[int], bool] | None = None, state_path: str | None = None) -> None:
         if not 0 <= link_id <= 255:
             raise ConfigError("signing", "link_id", f"expected 0..255, got {link_id!r}")
         self.secret_key: bytes | None = check_key(key)
@@ -200,6 +206,11 @@ class SigningState:
                                    - int(RESTART_MARGIN_S * TIMESTAMP_UNITS_PER_S))
         self.stream_timestamps: dict[tuple[int, int, int], int] = {}
         self.counters = SigningCounters()
+        self.state_path = state_path
+        self._saved_at = -float("inf")
+        self._dirty = False
+        if state_path is not None:
+            self.stream_timestamps = load_stream_state(state_path)
         self._allow_unsigned = allow_unsigned
         self._rejected_signed = False   # set by check(), read by the unsigned callback
         # pymavlink's own counters (it updates them in MAVLink.decode)
@@ -266,12 +277,65 @@ class SigningState:
         self.stream_timestamps[stream] = ts
         self.timestamp = max(self._timestamp, ts)
         self.counters.accepted += 1
+        if self.state_path is not None:
+            self._dirty = True
+            self.save_state()
         return True
+
+    def save_state(self, force: bool = False) -> None:
+        """Write the stream table to state_path if due (or forced); failures are logged, never raised."""
+        if self.state_path is None or not (self._dirty or force):
+            return
+        now = self._wall_clock()
+        if not force and now - self._saved_at < STATE_SAVE_PERIOD_S:
+            return
+        self._saved_at = now
+        try:
+            save_stream_state(self.state_path, self.stream_timestamps)
+            self._dirty = False
+        except OSError as exc:
+            log.warning("signing: cannot save the stream table to %s: %s", self.state_path, exc.strerror)
+
+
+def load_stream_state(path: str) -> dict[tuple[int, int, int], int]:
+    """The stream table saved at path ({} if there is none; a malformed file is logged and ignored)."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_STATE_FILE_BYTES + 1)
+    except FileNotFoundError:
+        return {}
+    except OSError as exc:
+        log.warning("signing: cannot read the stream table %s: %s", path, exc.strerror)
+        return {}
+    out: dict[tuple[int, int, int], int] = {}
+    try:
+        if len(raw) > MAX_STATE_FILE_BYTES:
+            raise ValueError("too large")
+        for k, v in json.loads(raw.decode("ascii")).items():
+            link, sysid, comp = (int(x) for x in k.split(":"))
+            if isinstance(v, int) and 0 <= v <= TIMESTAMP_MAX and len(out) < MAX_STREAMS:
+                out[(link, sysid, comp)] = v
+    except (ValueError, AttributeError, UnicodeDecodeError) as exc:
+        log.warning("signing: ignoring the malformed stream table %s (%s)", path, exc)
+        return {}
+    return out
+
+
+def save_stream_state(path: str, streams: dict[tuple[int, int, int], int]) -> None:
+    """Write the stream table atomically (a 0600 temporary file in the same folder, then rename)."""
+    data = json.dumps({f"{a}:{b}:{c}": ts for (a, b, c), ts in streams.items()}).encode("ascii")
+    tmp = f"{path}.tmp{os.getpid()}"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0), KEY_FILE_MODE)
+    try:
+        os.write(fd, data)
+    finally:
+        os.close(fd)
+    os.replace(tmp, path)
 
 
 def enable_signing(mav: Any, key: bytes, link_id: int = 0, initial_timestamp: int | None = None, *,
                    sign_outgoing: bool = True, allow_unsigned: Callable[[int], bool] | None = None,
-                   wall_clock: Callable[[], float] = time.time) -> SigningState:
+                   wall_clock: Callable[[], float] = time.time, state_path: str | None = None) -> SigningState:
     """Sign what mav packs and check what mav parses; returns the state (``mav.signing``) with its counters.
 
     mav: a pymavlink ``MAVLink`` object (a FleetCodec's ``codec.mav``, a
@@ -280,9 +344,10 @@ def enable_signing(mav: Any, key: bytes, link_id: int = 0, initial_timestamp: in
     ids it names the stream receivers track).  initial_timestamp: in 10 us
     units since 2015-01-01; default: the wall clock.  allow_unsigned: given
     a message id, True to accept it unsigned (e.g. RADIO_STATUS from a
-    radio); default None accepts nothing unsigned.
+    radio); default None accepts nothing unsigned.  state_path: keep the
+    stream table in this file across restarts (see the module doc).
     """
-    state = SigningState(key, link_id, initial_timestamp, wall_clock, sign_outgoing, allow_unsigned)
+    state = SigningState(key, link_id, initial_timestamp, wall_clock, sign_outgoing, allow_unsigned, state_path)
     mav.signing = state
     # this object only: pymavlink's MAVLink.decode calls self.check_signature(msgbuf, srcSystem, srcComponent)
     mav.check_signature = state.check
