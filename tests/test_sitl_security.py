@@ -60,7 +60,7 @@ def test_attacker_gets_nothing_accepted_by_a_signed_fleet(tmp_path):
     assert run.key_file is not None
     taps = []
     stop = threading.Event()
-    sent = {"n": 0}
+    sent = {"n": 0, "gs": 0}
     try:
         run.start_gs()
         for i in range(run.sc.vessels):
@@ -86,12 +86,14 @@ def test_attacker_gets_nothing_accepted_by_a_signed_fleet(tmp_path):
                     s.sendto(abort, addr)
                     s.sendto(fake, addr)
                     sent["n"] += 2
+                    sent["gs"] += 2 if addr[1] == run.gs_port else 0
                 # replays of genuine signed packets captured on the vessels' links
                 for t in taps:
                     for _, d, m in list(t.events)[-5:]:
                         data = bytes(m.get_msgbuf())
                         s.sendto(data, ("127.0.0.1", run.gs_port) if d == "up" else t.client or ("127.0.0.1", 9))
                         sent["n"] += 1
+                        sent["gs"] += 1 if d == "up" else 0
                 time.sleep(0.02)
             s.close()
 
@@ -114,7 +116,9 @@ def test_attacker_gets_nothing_accepted_by_a_signed_fleet(tmp_path):
               for i in range(run.sc.vessels)]
     print(f"figure: attacker sent {sent['n']} packets; rejected by signature: ground station {gs_rej}, "
           f"onboard {ob_rej} (total {gs_rej + sum(ob_rej)}); max commanded speed {max(speeds):.2f} m/s")
-    assert gs_rej + sum(ob_rej) >= 0.95 * sent["n"]
+    # an onboard's fleet socket is connected to its ground station: the kernel drops what the attacker sends
+    # it from another address, uncounted; what reaches a signature check is what went to the ground station
+    assert gs_rej + sum(ob_rej) >= 0.95 * sent["gs"]
     assert max(speeds) <= 2.0
     m = run.metrics()
     assert m["reached_goal"] and m["min_obstacle_clearance_m"] >= 1.0 and m["min_separation_m"] >= 2.5
