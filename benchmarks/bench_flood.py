@@ -212,11 +212,15 @@ def report(name: str, r: dict[str, Any], wall_s: float) -> None:
 
 
 def delta(a: dict[str, Any], b: dict[str, Any]) -> float:
+    """The largest |a - b| over the mission figures (printing each)."""
     worst = 0.0
+    parts = []
     for key, sub in FIGURES:
         x, y = figure(a["metrics"], key, sub), figure(b["metrics"], key, sub)
-        if x is not None and y is not None:
+        if x is not None and y is not None and x == x and y == y:
             worst = max(worst, abs(x - y))
+            parts.append(f"{key}{'.' + sub if sub else ''} {x - y:+.3f}")
+    print("  differences: " + ", ".join(parts))
     return worst
 
 
