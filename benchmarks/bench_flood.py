@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import random
 import re
@@ -38,7 +39,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import _fleet  # noqa: E402
+import _fleet
 
 ROOT = Path(__file__).resolve().parent.parent
 _ONBOARD_LINE = re.compile(r"^usv-onboard vessel (\d+) loop ticks (\d+) overruns (\d+) lateness_p99_ms ([\d.]+)")
@@ -122,7 +123,8 @@ def onboard_pids(run_dir: Path) -> list[int]:
         if not d.isdigit():
             continue
         try:
-            cmd = open(f"/proc/{d}/cmdline", "rb").read().split(b"\0")
+            with open(f"/proc/{d}/cmdline", "rb") as fh:
+                cmd = fh.read().split(b"\0")
         except OSError:
             continue
         if b"onboard.cli" in cmd and any(str(run_dir).encode() in c for c in cmd):
@@ -217,7 +219,7 @@ def delta(a: dict[str, Any], b: dict[str, Any]) -> float:
     parts = []
     for key, sub in FIGURES:
         x, y = figure(a["metrics"], key, sub), figure(b["metrics"], key, sub)
-        if x is not None and y is not None and x == x and y == y:
+        if x is not None and y is not None and not (math.isnan(x) or math.isnan(y)):
             worst = max(worst, abs(x - y))
             parts.append(f"{key}{'.' + sub if sub else ''} {x - y:+.3f}")
     print("  differences: " + ", ".join(parts))
