@@ -64,7 +64,7 @@ def _fit_scalar(ftype: str, v: Any) -> Any:
         elif isinstance(v, numbers.Real):
             if not math.isfinite(v):
                 raise UnpackableField(f"{v!r} in an {ftype} field")
-            v = int(v)
+            v = math.trunc(float(v))
         else:
             raise UnpackableField(f"{type(v).__name__} in an {ftype} field")
         return min(max(v, rng[0]), rng[1])

@@ -209,6 +209,7 @@ class SigningState:
         self.state_path = state_path
         self._saved_at = -float("inf")
         self._dirty = False
+        self._save_failed = False
         if state_path is not None:
             self.stream_timestamps = load_stream_state(state_path)
         self._allow_unsigned = allow_unsigned
@@ -293,8 +294,10 @@ class SigningState:
         try:
             save_stream_state(self.state_path, self.stream_timestamps)
             self._dirty = False
-        except OSError as exc:
-            log.warning("signing: cannot save the stream table to %s: %s", self.state_path, exc.strerror)
+        except OSError as exc:   # not flight-critical: warn once, keep checking with the table in memory
+            (log.debug if self._save_failed else log.warning)(
+                "signing: cannot save the stream table to %s: %s", self.state_path, exc.strerror)
+            self._save_failed = True
 
 
 def load_stream_state(path: str) -> dict[tuple[int, int, int], int]:
