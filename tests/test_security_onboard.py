@@ -327,10 +327,9 @@ def test_a_malformed_stream_table_is_ignored_not_fatal(tmp_path: Any) -> None:
 
 
 def test_a_stream_table_that_cannot_be_written_does_not_stop_the_checks(tmp_path: Any) -> None:
-    state = enable_signing(FleetCodec(1, 191).mav, KEY, state_path=str(tmp_path / "missing" / "key.streams"))
+    rx = FleetCodec(1, 191)
+    state = enable_signing(rx.mav, KEY, state_path=str(tmp_path / "missing" / "key.streams"))
     gs_codec = FleetCodec(GS_SYSID, 190)
     enable_signing(gs_codec.mav, KEY)
-    rx = FleetCodec(1, 191)
-    rx.mav.signing, rx.mav.check_signature = state, state.check
     pkt = gs_codec.pack(gs_codec.structure(StructureBroadcast(1.0, MissionState.RUNNING, 1, FRAME)))
     assert [m.get_type() for m in rx.parse(pkt)] == ["USV_STRUCTURE"] and state.counters.accepted == 1
