@@ -14,9 +14,10 @@ first address a vehicle heartbeat of the expected system id came from, for
 the rest of the run.  Datagrams from anywhere else are dropped before parsing.
 On every transport, messages from a system id other than the vehicle's (by
 default this companion's own: a companion computer shares its autopilot's
-system id) are dropped.  Both are counted in ``rejected``.  Outgoing messages
-are packed with their fields clamped to their types (usv_common.mavlink.codec),
-and one that cannot be packed is dropped and counted, never raised.
+system id) are dropped.  Both are counted in ``rejected``.  An outgoing
+message that cannot be packed (a field outside its type) is dropped and
+counted in ``pack_counters``, never raised and never clamped: a clamped
+command would still be obeyed.
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from pymavlink import mavutil
 from onboard.node import HullFix
 from usv_common.geo import Origin
 from usv_common.mavlink import dialect
-from usv_common.mavlink.codec import PACK_ERRORS, PackCounters, fit_fields
+from usv_common.mavlink.codec import PACK_ERRORS, PackCounters
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
@@ -265,23 +266,17 @@ class VehicleLink:
         return (self.view.sysid or 1), self.view.compid
 
     def _send(self, msg: Any) -> None:
-        mav = self.conn.mav
+        """Send one message to the autopilot; one that cannot be packed is dropped and counted, never raised.
+
+        Not clamped, unlike the fleet codec: a command out of its type's range is garbage, and a clamped
+        speed or mode would still be obeyed.
+        """
         try:
-            try:
-                mav.send(msg)
-                return
-            except PACK_ERRORS:
-                pass   # a field outside its type: struct refused before anything was written or counted
-            try:
-                fit_fields(msg)
-            except ValueError as exc:
-                self.pack_counters.dropped += 1
-                self._warn.warn(time.monotonic(), "drop", "vehicle link: %s not sent: %s", msg.get_type(), exc)
-                return
-            mav.send(msg)
-            self.pack_counters.clamped += 1
-        except Exception as exc:  # a dead link must not kill the loop; staleness is seen by the caller
+            self.conn.mav.send(msg)
+        except PACK_ERRORS as exc:   # struct refused a field before anything was written or counted
             self.pack_counters.dropped += 1
+            self._warn.warn(time.monotonic(), "drop", "vehicle link: %s not sent: %s", msg.get_type(), exc)
+        except Exception as exc:  # a dead link must not kill the loop; staleness is seen by the caller
             log.debug("vehicle send: %r", exc)
 
     def set_mode(self, mode: int) -> None:

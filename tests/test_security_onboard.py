@@ -333,3 +333,16 @@ def test_a_stream_table_that_cannot_be_written_does_not_stop_the_checks(tmp_path
     enable_signing(gs_codec.mav, KEY)
     pkt = gs_codec.pack(gs_codec.structure(StructureBroadcast(1.0, MissionState.RUNNING, 1, FRAME)))
     assert [m.get_type() for m in rx.parse(pkt)] == ["USV_STRUCTURE"] and state.counters.accepted == 1
+
+
+def test_a_vehicle_command_outside_its_types_is_dropped_and_counted_not_raised_nor_clamped() -> None:
+    autopilot = _udp()
+    link = VehicleLink(f"udpout:127.0.0.1:{autopilot.getsockname()[1]}", 1)
+    try:
+        link.set_mode(1 << 40)                                  # a float param of 1.1e12 packs; the autopilot refuses
+        link.speed_yaw_rate(1e39, 0.0, 0)                       # float32 overflow: struct refuses
+        link._send(MOD.MAVLink_command_long_message(1, 1, 1 << 20, 0, 0, 0, 0, 0, 0, 0, 0))   # uint16 command
+        assert link.pack_counters.dropped == 2
+    finally:
+        link.close()
+        autopilot.close()
