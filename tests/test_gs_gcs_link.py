@@ -117,7 +117,8 @@ def rig_factory():
 def test_udpout_gcs_takes_commands_only_from_its_endpoint(rig_factory):
     r = rig_factory(None)
     endpoint = r.gcs_sock.remote
-    # an attacker on the same machine, with the GCS's system id, aims at the GCS port
+    # an attacker on the same machine, with the GCS's system id, aims at the GCS port: the udpout
+    # socket is connected to the GCS, so the kernel drops it before the ground station sees it
     r.attacker.sendto(r.command(255), r.gcs_port)
     assert r.relayed_commands(r.step()) == 0
     assert r.gcs_sock.remote == endpoint          # telemetry is not redirected to the attacker
@@ -128,9 +129,9 @@ def test_udpout_gcs_takes_commands_only_from_its_endpoint(rig_factory):
     r.gcs_peer.sendto(r.command(255), r.gcs_port)
     out = r.step()
     assert r.relayed_commands(out) == 1
-    assert r.gs.gcs.rejected == {"not from the GCS endpoint": 1, "system id not allowed": 1}
-    assert r.gs.link_rejections()["gcs"] == 2
-    assert "rejected: fleet 0, gcs 2, control 0" in r.gs.status_line(0.0)
+    assert r.gs.gcs.rejected == {"system id not allowed": 1}
+    assert r.gs.link_rejections()["gcs"] == 1
+    assert "rejected: fleet 0, gcs 1, control 0" in r.gs.status_line(0.0)
     # and in the answer `usv-gs status` prints
     op = r.mod.MAVLink(None, srcSystem=255, srcComponent=0)
     status = bytes(r.mod.MAVLink_usv_command_message(1, CMD_STATUS, 0, 0, 0, 0, b"").pack(op))
@@ -140,7 +141,7 @@ def test_udpout_gcs_takes_commands_only_from_its_endpoint(rig_factory):
     rx = r.mod.MAVLink(None)
     texts = [m.text for d in _drain(r.attacker) for m in (rx.parse_buffer(d) or [])
              if m.get_type() == "USV_COMMAND_ACK"]
-    assert texts and "rejected gcs 2" in texts[0], texts
+    assert texts and "rejected gcs 1" in texts[0], texts
 
 
 def test_listening_gcs_port_locks_to_the_first_gcs_heard(rig_factory):
