@@ -93,6 +93,9 @@ class HullParams:
     atc_str_rat_i: float = _param(1.0, "1/rad", 0.0, 10.0, "otter: ATC_STR_RAT_I, steering per rad of integrated error")
     atc_str_rat_ff: float = _param(1.5, "1/(rad/s)", 0.0, 10.0, "otter: ATC_STR_RAT_FF, steering per rad/s of target")
     atc_str_rat_imax: float = _param(1.0, "-", 0.0, 1.0, "otter: ATC_STR_RAT_IMAX, largest integrator steering")
+    mot_thst_asym: float = _param(1.0, "-", 1.0, 10.0,
+                                  "otter: MOT_THST_ASYM, ahead over astern thrust of the motors (the Otter's "
+                                  "bollard pulls give 1.79); 1 = symmetric, ArduPilot's default")
     position_noise_m: float = _param(0.0, "m", 0.0, 50.0,
                                      "std dev of reported position noise per axis (measurement only)")
     heading_noise_rad: float = _param(0.0, "rad", 0.0, 1.0, "std dev of reported heading noise (measurement only)")

@@ -101,7 +101,7 @@ def step(state: PlantState, cmd: HullCommand, params: HullParams, dt_s: float,
             fwd = vn * c + ve * s
             rates, throttle, steering = rate_control.update(rates, v_cmd, w_cmd, fwd, body.yaw_rate_rad_s,
                                                             params, h)
-            left, right = rate_control.mix_skid(throttle, steering)
+            left, right = rate_control.mix_skid(throttle, steering, params.mot_thst_asym)
         wind = otter.wind_force(body.yaw_rad, params.wind_drift_north_m_s, params.wind_drift_east_m_s)
         body = otter.step(body, left, right, cur_n, cur_e, wind, h)
     return OtterHull(body, rates)

@@ -10,7 +10,11 @@ into steering.  Targets are slewed by the acceleration limits first
 while their output is saturated in the direction of the error (anti-windup)
 and are reset when the motors are off.  The skid-steer mixer then shares the
 motors fairly between the two (left = throttle + steering, right = throttle -
-steering, each in [-1, 1]; MOT_STR_THR_MIX 0.5).
+steering, each in [-1, 1]; MOT_STR_THR_MIX 0.5), with MOT_THST_ASYM as
+AP_MotorsUGV's skid mixer: the mix is in thrust, astern reaching only
+-1/asym of the ahead thrust, and a negative motor output is scaled up by asym
+so equal outputs give equal thrust both ways (a pivot then has no net thrust
+to creep ahead with).
 
 Units: speed m/s, yaw rate rad/s (+ clockwise), throttle and steering in [-1, 1].
 Pure functions of (state, targets, measurements, params, dt).
@@ -67,17 +71,30 @@ def update(state: RateState, speed_target_m_s: float, rate_target_rad_s: float, 
     return RateState(v_t, w_t, speed_i, steer_i), throttle, steering
 
 
-def mix_skid(throttle: float, steering: float) -> tuple[float, float]:
+def mix_skid(throttle: float, steering: float, thrust_asym: float = 1.0) -> tuple[float, float]:
     """Skid-steer mixing: (left, right) motor commands in [-1, 1].
 
     As AP_MotorsUGV with MOT_STR_THR_MIX = 0.5 (its default): when |throttle| +
     |steering| exceeds 1 both are scaled down by the same factor, so the speed
     loop keeps a say in a hard turn (the Otter's weaker astern thrust would
-    otherwise push it ahead whenever it turns on the spot).
+    otherwise push it ahead whenever it turns on the spot).  ``thrust_asym``
+    (MOT_THST_ASYM, >= 1): the steering is kept within what astern thrust can
+    balance, and negative outputs are scaled up by it (1: today's mixer exactly).
     """
     throttle = _clamp(throttle, -1.0, 1.0)
     steering = _clamp(steering, -1.0, 1.0)
     saturation = abs(throttle) + abs(steering)
     if saturation > 1.0:
         throttle, steering = throttle / saturation, steering / saturation
-    return throttle + steering, throttle - steering
+    if thrust_asym <= 1.0:
+        return throttle + steering, throttle - steering
+    # in thrust (ahead full = 1): astern reaches -1/asym; keep the steering where both motors can follow it
+    lower = -1.0 / thrust_asym
+    throttle = max(throttle, lower)
+    best = 0.5 * (1.0 + lower)
+    steer_range = max(throttle, 0.0) - lower if throttle < best else 1.0 - best
+    steering = _clamp(steering, -steer_range, steer_range)
+    left, right = throttle + steering, throttle - steering
+    left = _clamp(left * thrust_asym if left < 0.0 else left, -1.0, 1.0)
+    right = _clamp(right * thrust_asym if right < 0.0 else right, -1.0, 1.0)
+    return left, right

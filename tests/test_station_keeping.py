@@ -180,3 +180,19 @@ def test_otter_plant_takes_an_astern_target_and_the_unicycle_does_not():
     for _ in range(200):
         u = plant.step(u, HullCommand(-0.3, 0.0), hu, DT)
     assert u.x_m == 0.0 and u.speed_m_s == 0.0
+
+
+# ------------------------------------------------------------ MOT_THST_ASYM in the skid mixer
+@pytest.mark.parametrize("throttle, steering", [(0.0, 1.0), (0.0, -0.4), (0.3, 1.0), (-0.5, 0.5), (1.0, 0.0),
+                                                (-1.0, 0.0), (0.2, -0.1)])
+def test_skid_mixer_with_thrust_asymmetry(throttle, steering):
+    from sim_vehicle import otter, rate_control
+    asym = otter.THRUST_AHEAD_MAX_N / otter.THRUST_ASTERN_MAX_N
+    left, right = rate_control.mix_skid(throttle, steering, asym)
+    assert -1.0 <= left <= 1.0 and -1.0 <= right <= 1.0
+    if steering:
+        assert math.copysign(1.0, left - right) == math.copysign(1.0, steering)
+    if throttle == 0.0:
+        # a pivot: no net thrust to creep ahead with
+        assert otter.thrust_of(left) + otter.thrust_of(right) == pytest.approx(0.0, abs=1e-9)
+    assert rate_control.mix_skid(throttle, steering, 1.0) == rate_control.mix_skid(throttle, steering)

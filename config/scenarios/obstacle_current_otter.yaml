@@ -21,4 +21,7 @@ path:
 obstacles:
   - {x_m: 20, y_m: 20, radius_m: 4}
 params:
-  hull: {model: otter, current_north_m_s: 0.2828, current_east_m_s: 0.2828}
+  # the Otter as it is: it turns at about 0.3 rad/s at most (two fixed propellers, 1 s lag), and its
+  # autopilot's skid mixer knows astern thrust is 13.6 of 24.4 kgf (MOT_THST_ASYM), so a pivot does not creep
+  vessel: {max_yaw_rate_rad_s: 0.3}
+  hull: {model: otter, mot_thst_asym: 1.79, current_north_m_s: 0.2828, current_east_m_s: 0.2828}
