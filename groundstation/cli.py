@@ -558,7 +558,10 @@ def status_rows(status: dict[str, Any]) -> list[dict[str, Any]]:
     for v, s in status["vessels"].items():
         age = links.get(v, {}).get("state_age_s", 0.0)
         if s is not None and math.isfinite(age) and 0.0 < age < 5.0 and math.isfinite(s.yaw_rad):
-            dx, dy = s.speed_m_s * math.cos(s.yaw_rad) * age, s.speed_m_s * math.sin(s.yaw_rad) * age
+            if math.isfinite(s.hull_vx_m_s) and math.isfinite(s.hull_vy_m_s):
+                dx, dy = s.hull_vx_m_s * age, s.hull_vy_m_s * age
+            else:
+                dx, dy = s.speed_m_s * math.cos(s.yaw_rad) * age, s.speed_m_s * math.sin(s.yaw_rad) * age
             s = dataclasses.replace(s, hull_x_m=s.hull_x_m + dx, hull_y_m=s.hull_y_m + dy,
                                     target_x_m=s.target_x_m + dx, target_y_m=s.target_y_m + dy)
         vessels[v] = s
@@ -571,6 +574,9 @@ def status_rows(status: dict[str, Any]) -> list[dict[str, Any]]:
                                "lost": ln.get("lost"), "x_m": s.hull_x_m if s else None,
                                "y_m": s.hull_y_m if s else None, "speed_m_s": s.speed_m_s if s else None,
                                "tracking_error_m": None, "neighbour_error_m": None,
+                               "drift_x_m_s": s.drift_x_m_s if s else None,
+                               "drift_y_m_s": s.drift_y_m_s if s else None,
+                               "override": bool(s.health & 64) if s else False,
                                "health": s.health if s else None}
         if s is not None and math.isfinite(s.target_x_m):
             row["tracking_error_m"] = math.hypot(s.hull_x_m - s.target_x_m, s.hull_y_m - s.target_y_m)
@@ -585,6 +591,14 @@ def status_rows(status: dict[str, Any]) -> list[dict[str, Any]]:
             row["neighbour_error_m"] = worst
         rows.append(row)
     return rows
+
+
+def _drift_text(r: dict[str, Any]) -> str:
+    """The drift estimate as speed and the direction it sets toward (degrees from north)."""
+    x, y = r.get("drift_x_m_s"), r.get("drift_y_m_s")
+    if x is None or y is None:
+        return f"{'-':>9} {'-':>4}"
+    return f"{math.hypot(x, y):>9.2f} {math.degrees(math.atan2(y, x)) % 360.0:>4.0f}"
 
 
 def cmd_status(args: argparse.Namespace) -> int:
@@ -608,7 +622,7 @@ def cmd_status(args: argparse.Namespace) -> int:
                   f"{mission.get('shape')} (v{mission.get('shape_version')}) scale {mission.get('scale', 1.0):.2f}"
                   + (f"; {gd:.1f} m to the goal" if gd is not None else ""))
             print(f"{'slot':>4} {'sysid':>5} {'mode':>8} {'armed':>5} {'link s':>6} {'north m':>8} {'east m':>8} "
-                  f"{'speed':>6} {'track m':>7} {'nbr err m':>9}")
+                  f"{'speed':>6} {'track m':>7} {'nbr err m':>9} {'drift m/s':>9} {'from':>4}")
             for r in rows:
                 def f(key: str, fmt: str) -> str:
                     v = r[key]
@@ -616,8 +630,9 @@ def cmd_status(args: argparse.Namespace) -> int:
                 mode = MODE_NAMES.get(r["mode"], str(r["mode"])) if r["mode"] is not None else "-"
                 print(f"{f('slot', 'd'):>4} {r['sysid']:>5} {mode:>8} {('yes' if r['armed'] else 'no'):>5} "
                       f"{f('link_age_s', '.1f'):>6} {f('x_m', '.1f'):>8} {f('y_m', '.1f'):>8} {f('speed_m_s', '.2f'):>6} "
-                      f"{f('tracking_error_m', '.2f'):>7} {f('neighbour_error_m', '.2f'):>9}"
-                      + ("  LOST" if r["lost"] else "") + ("  OUTSIDE FENCE" if (r["health"] or 0) & 32 else ""))
+                      f"{f('tracking_error_m', '.2f'):>7} {f('neighbour_error_m', '.2f'):>9} {_drift_text(r)}"
+                      + ("  LOST" if r["lost"] else "") + ("  OUTSIDE FENCE" if (r["health"] or 0) & 32 else "")
+                      + ("  OPERATOR OVERRIDE" if r["override"] else ""))
         if args.watch is None:
             return EXIT_OK
         sys.stdout.flush()

@@ -195,7 +195,8 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     if not active or broadcast is None or shape is None:
         leader = LeaderState(hx, hy, hvx, hvy)
         msg = VesselState(now_s, cfg.vessel, slot_i, hx, hy, hvx, hvy, hx, hy, fix.yaw_rad, fix.speed_m_s,
-                          int(health), version)
+                          int(health), version, hull_vx_m_s=hvx, hull_vy_m_s=hvy,
+                          drift_x_m_s=state.drift.x_m_s, drift_y_m_s=state.drift.y_m_s)
         # the water did not change: keep the drift estimate for the resume
         return (NodeState(leader, TrackingState(0.0, int(mission)), None, state.drift, ff),
                 NodeOutput(ZERO_COMMAND, msg, False))
@@ -219,9 +220,13 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
         if nb.vessel == cfg.vessel or not (isfinite(nb.hull_x_m) and isfinite(nb.hull_y_m)):
             continue
         age = max(0.0, now_s - rx)
-        moving = isfinite(nb.yaw_rad) and isfinite(nb.speed_m_s)
-        nvx = nb.speed_m_s * math.cos(nb.yaw_rad) if moving else 0.0
-        nvy = nb.speed_m_s * math.sin(nb.yaw_rad) if moving else 0.0
+        if isfinite(nb.hull_vx_m_s) and isfinite(nb.hull_vy_m_s):
+            # its ground velocity: where it goes, which under a current is not where it points
+            nvx, nvy = nb.hull_vx_m_s, nb.hull_vy_m_s
+        else:
+            moving = isfinite(nb.yaw_rad) and isfinite(nb.speed_m_s)
+            nvx = nb.speed_m_s * math.cos(nb.yaw_rad) if moving else 0.0
+            nvy = nb.speed_m_s * math.sin(nb.yaw_rad) if moving else 0.0
         if age <= stale_s:
             # fresh: where it is now, at the velocity it reported
             nx, ny = nb.hull_x_m + nvx * age, nb.hull_y_m + nvy * age
@@ -263,5 +268,6 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
                          cmd.saturated, cfg.drift, dt_s)
     msg = VesselState(now_s, cfg.vessel, slot_i, now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s,
                       hx, hy, fix.yaw_rad, fix.speed_m_s, int(health), version,
-                      target.x_m, target.y_m, cmd.speed_m_s, cmd.yaw_rate_rad_s)
+                      target.x_m, target.y_m, cmd.speed_m_s, cmd.yaw_rate_rad_s, hvx, hvy,
+                      drift.x_m_s, drift.y_m_s)
     return NodeState(leader, tstate, (target.x_m, target.y_m), drift, ff), NodeOutput(cmd, msg, True)

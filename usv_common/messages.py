@@ -88,3 +88,7 @@ class VesselState:
     target_y_m: float = math.nan
     cmd_speed_m_s: float = 0.0        # command sent this tick (for the record)
     cmd_yaw_rate_rad_s: float = 0.0
+    hull_vx_m_s: float = math.nan     # ground velocity (NaN: unknown, take speed along yaw)
+    hull_vy_m_s: float = math.nan
+    drift_x_m_s: float = 0.0          # estimated drift of current and wind (onboard.drift)
+    drift_y_m_s: float = 0.0

@@ -194,7 +194,7 @@ class FleetCodec:
             int(max(0.0, vs.time_s) * 1e6), max(0, vs.shape_version), int(vs.health) & 0xFFFF, vs.vessel,
             vs.slot if 0 <= vs.slot < NO_SLOT else NO_SLOT, vs.leader_x_m, vs.leader_y_m, vs.leader_vx_m_s,
             vs.leader_vy_m_s, vs.hull_x_m, vs.hull_y_m, vs.yaw_rad, vs.speed_m_s, vs.target_x_m, vs.target_y_m,
-            vs.cmd_speed_m_s, vs.cmd_yaw_rate_rad_s)
+            vs.cmd_speed_m_s, vs.cmd_yaw_rate_rad_s, vs.hull_vx_m_s, vs.hull_vy_m_s, vs.drift_x_m_s, vs.drift_y_m_s)
 
     def origin(self, lat_deg: float, lon_deg: float, alt_m: float, time_s: float = 0.0) -> Any:
         return self.mod.MAVLink_gps_global_origin_message(int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)),
@@ -244,9 +244,16 @@ def decode_state(m: Any, max_vessels: int = 254) -> VesselState | None:
     if any(math.isinf(v) or (math.isfinite(v) and abs(v) > MAX_ABS_M) for v in core + (m.target_x, m.target_y)):
         return None
     slot = -1 if m.slot == NO_SLOT else m.slot
+    # extension fields (0 from a sender that predates them); a velocity out of range is unknown
+    hvx, hvy = getattr(m, "hull_vx", math.nan), getattr(m, "hull_vy", math.nan)
+    if not (_finite(hvx, hvy) and abs(hvx) <= MAX_ABS_SPEED and abs(hvy) <= MAX_ABS_SPEED):
+        hvx = hvy = math.nan
+    cx, cy = getattr(m, "drift_x", 0.0), getattr(m, "drift_y", 0.0)
+    if not (_finite(cx, cy) and abs(cx) <= MAX_ABS_SPEED and abs(cy) <= MAX_ABS_SPEED):
+        cx = cy = 0.0
     return VesselState(m.time_usec * 1e-6, m.vessel, slot, m.leader_x, m.leader_y, m.leader_vx, m.leader_vy,
                        m.hull_x, m.hull_y, m.yaw, m.speed, m.health, m.shape_version, m.target_x, m.target_y,
-                       m.cmd_speed, m.cmd_yaw_rate)
+                       m.cmd_speed, m.cmd_yaw_rate, hvx, hvy, cx, cy)
 
 
 class ShapeAssembler:

@@ -43,7 +43,7 @@
       <description>A vessel's state, published by its onboard process (5 Hz default) and forwarded to the other vessels by the ground station, for the repulsion between neighbours and for the record.</description>
       <field type="uint64_t" name="time_usec" units="us">Vessel's monotonic clock.</field>
       <field type="uint16_t" name="shape_version">Formation version the vessel is following.</field>
-      <field type="uint16_t" name="health">Health bits: 1 no broadcast, 2 no fix, 4 bad input, 8 no shape, 16 saturated.</field>
+      <field type="uint16_t" name="health">Health bits: 1 no broadcast, 2 no fix, 4 bad input, 8 no shape, 16 saturated, 32 outside the geofence, 64 operator override (not commanded).</field>
       <field type="uint8_t" name="vessel">Vessel index (system id - 1).</field>
       <field type="uint8_t" name="slot">Slot index followed, 255 if none.</field>
       <field type="float" name="leader_x" units="m">Virtual leader, north.</field>
@@ -58,6 +58,11 @@
       <field type="float" name="target_y" units="m">Structure point, east (NaN if none).</field>
       <field type="float" name="cmd_speed" units="m/s">Forward speed commanded this tick.</field>
       <field type="float" name="cmd_yaw_rate" units="rad/s">Turn rate commanded this tick, positive clockwise.</field>
+      <extensions/>
+      <field type="float" name="hull_vx" units="m/s">Hull ground velocity, north (NaN if unknown); differs from speed along yaw under a current.</field>
+      <field type="float" name="hull_vy" units="m/s">Hull ground velocity, east (NaN if unknown).</field>
+      <field type="float" name="drift_x" units="m/s">Estimated drift of current and wind, north (0 if not estimated).</field>
+      <field type="float" name="drift_y" units="m/s">Estimated drift of current and wind, east.</field>
     </message>
     <message id="40110" name="USV_COMMAND">
       <description>An operator's command to the ground station, on its local control link (usv-gs CLI).</description>
