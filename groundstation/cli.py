@@ -472,6 +472,12 @@ def _gs_arg(p: argparse.ArgumentParser) -> None:
                    help="seconds to wait for the answer, (0, 600]")
 
 
+def _release_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sysid", type=int, choices=range(1, 250), metavar="SYSID",
+                   help="the vessel's system id, as usv-gs status shows it (1-249)")
+    _gs_arg(p)
+
+
 def _shape_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("name", help="a shape of the mission file")
     _gs_arg(p)
@@ -509,6 +515,8 @@ def _command_of(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         if args.latlon:
             return c.CMD_GOTO_LATLON, {"lat": args.x, "lon": args.y}
         return c.CMD_GOTO, {"param1": args.x, "param2": args.y}
+    if name == "release":
+        return c.CMD_RELEASE, {"param1": float(args.sysid)}
     return {"hold": c.CMD_HOLD, "resume": c.CMD_RESUME, "abort": c.CMD_ABORT}[name], {}
 
 
@@ -753,6 +761,7 @@ COMMANDS: list[Command] = [
     ("hold", _gs_arg, cmd_operator),
     ("resume", _gs_arg, cmd_operator),
     ("abort", _gs_arg, cmd_operator),
+    ("release", _release_args, cmd_operator),
 ]
 HELP = {
     "simulate": "run a scenario in the lockstep simulator and report its metrics",
@@ -764,9 +773,10 @@ HELP = {
     "shape": "switch the running formation to a named shape",
     "scale": "ramp the running formation to a scale",
     "goto": "send the running formation to a goal (fleet-frame metres, or --latlon)",
-    "hold": "hold the fleet: every vessel to zero speed and HOLD",
+    "hold": "hold the fleet: every vessel to zero speed and its failsafe mode (LOITER)",
     "resume": "resume a held mission",
-    "abort": "abort the mission: every vessel to HOLD at once, for good",
+    "abort": "abort the mission: every vessel to its failsafe mode (LOITER) at once, for good",
+    "release": "hand a vessel an operator took (mode change, disarm) back to the formation",
     "keygen": "write a new per-fleet MAVLink 2 signing key, readable by its owner only",
     "plot": "write a run's figures (trajectories, neighbour, reference and obstacle distances) as PNG",
 }

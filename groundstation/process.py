@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from groundstation.control import (CMD_ABORT, CMD_GOTO, CMD_GOTO_LATLON, CMD_HOLD, CMD_RESUME, CMD_SCALE,
-                                   CMD_SHAPE, CMD_STATUS)
+from groundstation.control import (CMD_ABORT, CMD_GOTO, CMD_GOTO_LATLON, CMD_HOLD, CMD_RELEASE, CMD_RESUME,
+                                   CMD_SCALE, CMD_SHAPE, CMD_STATUS)
 from groundstation.reference import GoalPath
 from groundstation.scenario import Scenario
 from groundstation.station import (GsState, current, frame_of, gs_init, gs_resume, gs_step, request_scale,
@@ -165,8 +165,10 @@ class GroundStation:
                 vl.lost = False
                 log.warning("vessel %d found again", src)
             kind = msg.get_type()
-            if self.gcs is not None and kind in VEHICLE_TO_GCS and msg.get_srcComponent() != COMPANION_COMPONENT:
-                self.gcs.forward(msg, raw)     # the vessel's autopilot, as a GCS expects to see it
+            # the vessel's autopilot, as a GCS expects to see it; and what its companion says (a takeover)
+            if self.gcs is not None and kind in VEHICLE_TO_GCS and (
+                    msg.get_srcComponent() != COMPANION_COMPONENT or kind == "STATUSTEXT"):
+                self.gcs.forward(msg, raw)
                 if kind != "HEARTBEAT":
                     continue
             if kind == "USV_STATE":
@@ -381,18 +383,20 @@ class GroundStation:
                 if self.gs.mission != MissionState.RUNNING:
                     raise FormationError(f"cannot hold: the mission is {self.gs.mission.name.lower()}")
                 self.gs = set_mission(self.gs, MissionState.HOLD)
-                answer = "holding: every vessel to zero speed and HOLD"
+                answer = "holding: every vessel to zero speed and its failsafe mode (LOITER by default)"
             elif c == CMD_RESUME:
                 if self.gs.mission != MissionState.HOLD:
                     raise FormationError(f"cannot resume: the mission is {self.gs.mission.name.lower()}")
                 self.gs = set_mission(self.gs, MissionState.RUNNING)
                 answer = "resumed"
+            elif c == CMD_RELEASE:
+                answer = self._release(m.param1)
             elif c == CMD_ABORT:
                 self.gs = set_mission(self.gs, MissionState.ABORTED)
                 self.result = "aborted"
                 self._done_at = now
                 self.phase = "running"
-                answer = "aborted: every vessel to HOLD, for good"
+                answer = "aborted: every vessel to its failsafe mode (LOITER by default), for good"
             else:
                 ok, answer = False, f"unknown command {c}"
         except (UsvError, ValueError) as exc:
@@ -424,6 +428,24 @@ class GroundStation:
             packets += [self.codec.pack(x) for x in self.codec.shape(current(self.gs))]
         for p in packets:
             self.control.send(p, addr)
+
+    def _release(self, sysid_value: float) -> str:
+        """Hand an overridden vessel back to the formation (usv-gs release SYSID).
+
+        Only a vessel whose last state says an operator took it; the release goes out
+        on the signed fleet link, and the vessel re-seeds its leader on its hull.
+        """
+        sysid = int(sysid_value) if math.isfinite(sysid_value) else -1
+        v = self.vessels.get(sysid - 1)
+        if v is None:
+            raise FormationError(f"no vessel with system id {sysid_value:g} in this mission (1..{len(self.vessels)})")
+        if v.state is None or not v.state.health & Health.OVERRIDE:
+            raise FormationError(f"vessel {sysid} is not under an operator's override: nothing to release")
+        msg = self.codec.mod.MAVLink_usv_command_message(0, CMD_RELEASE, float(sysid), 0.0, 0, 0, b"")
+        packet = self.codec.pack(msg)
+        for _ in range(3):   # a lossy link: the vessel acts once, however many arrive
+            self._send_all(packet)
+        return f"vessel {sysid} released: it rejoins the formation from where it is"
 
     def _goto(self, x: float, y: float) -> None:
         """A new goal: the reference goes there with the DWA, from where it is."""

@@ -21,6 +21,7 @@ from usv_common.ratelimit import RateLimitedLog
 log = logging.getLogger(__name__)
 
 GS_SYSID = 250            # the ground station's system id on the fleet link
+CMD_RELEASE = 9           # USV_COMMAND.command of a release (groundstation.control.CMD_RELEASE)
 RESTART_GAP_S = 5.0
 # a ground control station's requests the ground station relays to one vessel's autopilot
 GCS_TO_VEHICLE = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST",
@@ -54,6 +55,7 @@ class FleetInbox:
             "USV_STATE": self._on_state,
             "HEARTBEAT": lambda m, t: None,
             "USV_SHAPE_ACK": lambda m, t: None,
+            "USV_COMMAND": self._on_command,
         }
         # what a ground control station may ask of this vessel's autopilot (relayed by the ground station)
         for kind in GCS_TO_VEHICLE:
@@ -133,6 +135,17 @@ class FleetInbox:
         if self.origin is not None and origin != self.origin:
             self._warn.warn(now_s, "origin", "formation origin changed to %.7f, %.7f", lat, lon)
         self.origin = origin
+
+    def _on_command(self, msg: Any, now_s: float) -> None:
+        """The ground station's release of an overridden vessel (usv-gs release); nothing else is taken."""
+        if not self._from_gs(msg):
+            self.rejected["USV_COMMAND: not from the ground station"] += 1
+            return
+        if int(msg.command) != CMD_RELEASE:
+            self.rejected["USV_COMMAND: not for a vessel"] += 1
+            return
+        if msg.param1 == float(self.vessel + 1):
+            self.release_requested = True
 
     def _on_for_vehicle(self, msg: Any, now_s: float) -> None:
         if not self._from_gs(msg):

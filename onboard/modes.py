@@ -70,8 +70,11 @@ def request(a: Authority, mode: int) -> Authority:
 
 
 def authority_step(a: Authority, vehicle_mode: int | None, vehicle_armed: bool,
-                   operator_request: str | None = None) -> tuple[Authority, str | None]:
+                   operator_request: str | None = None, handback_asked: bool = False) -> tuple[Authority, str | None]:
     """Update from what the vehicle reports (and an operator request seen on the relay).
+
+    handback_asked: a GCS asked for GUIDED on the relay (after a disarm the mode
+    never changed, so this is how the operator hands back from a GCS).
 
     Returns the new authority and an event text when it changed hands:
     "takeover: ..." or "handed back: ...".
@@ -82,7 +85,7 @@ def authority_step(a: Authority, vehicle_mode: int | None, vehicle_armed: bool,
     changed = a.last_mode is not None and vehicle_mode != a.last_mode
     disarmed = a.last_armed and not vehicle_armed
     if a.override:
-        if changed and vehicle_mode == MODE_GUIDED:
+        if (changed and vehicle_mode == MODE_GUIDED) or handback_asked:
             a = replace(a, override=False, engaged=False, requested_mode=None, reason="")
             event = "handed back: the operator set GUIDED"
     elif a.engaged:
@@ -113,6 +116,16 @@ def mode_name(mode: int | None) -> str:
 
 
 _CMD_DO_SET_MODE, _CMD_ARM_DISARM = 176, 400   # MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM
+
+
+def asks_for_guided(msg: Any) -> bool:
+    """A GCS's request for GUIDED (the operator's hand-back from a GCS)."""
+    kind = msg.get_type()
+    if kind == "SET_MODE":
+        return int(msg.custom_mode) == MODE_GUIDED
+    if kind in ("COMMAND_LONG", "COMMAND_INT") and int(msg.command) == _CMD_DO_SET_MODE:
+        return math.isfinite(msg.param2) and int(msg.param2) == MODE_GUIDED
+    return False
 
 
 def operator_request(msg: Any) -> str | None:

@@ -17,8 +17,8 @@ from typing import Callable
 
 from onboard.inbox import VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS, FleetInbox
 from onboard.node import NodeConfig, NodeState, node_step
-from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, Authority, authority_step, operator_request, release,
-                           request, wanted_mode)
+from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, Authority, asks_for_guided, authority_step,
+                           operator_request, release, request, wanted_mode)
 from onboard.vehicle import MODE_NAMES, VehicleLink
 from usv_common.clock import Clock
 from usv_common.mavlink.codec import FleetCodec
@@ -79,6 +79,7 @@ class Onboard:
         self.state_health = 0
         self.auth = Authority()
         self._operator_asked: str | None = None   # an operator's takeover request seen on the relay this tick
+        self._handback_asked = False               # a GCS asked for GUIDED on the relay this tick
 
     # ------------------------------------------------------------ loop
     def run(self, duration_s: float | None = None, should_stop: Callable[[], bool] = lambda: False) -> None:
@@ -101,6 +102,7 @@ class Onboard:
             asked = operator_request(req)
             if asked is not None:
                 self._operator_asked = asked
+            self._handback_asked = self._handback_asked or asks_for_guided(req)
             self.vehicle._send(req)   # a GCS's request, relayed to the autopilot under our own system id
         self.inbox.to_vehicle.clear()
         if self.inbox.release_requested:
@@ -110,8 +112,9 @@ class Onboard:
                 self._announce("handed back by the ground station (usv-gs release)")
         self._housekeeping(now)
         v = self.vehicle.view
-        self.auth, event = authority_step(self.auth, v.mode, v.armed, self._operator_asked)
+        self.auth, event = authority_step(self.auth, v.mode, v.armed, self._operator_asked, self._handback_asked)
         self._operator_asked = None
+        self._handback_asked = False
         if event is not None:
             self._announce(event)
 
@@ -161,9 +164,10 @@ class Onboard:
             self.want_mode = None
             return
         self.want_mode = want
+        if want is not None:
+            self.auth = request(self.auth, want)   # the mode we mean: seeing it engages us
         if want is not None and v.sysid is not None and now >= self._next_mode_s:
             if v.mode != want:
-                self.auth = request(self.auth, want)
                 self.vehicle.set_mode(want)
                 self.counters.mode_requests += 1
                 self._next_mode_s = now + MODE_RETRY_S

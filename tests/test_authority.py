@@ -49,6 +49,13 @@ def test_override_sticks_until_guided_again():
     assert not a.engaged
 
 
+def test_handback_asked_from_a_gcs_after_a_disarm():
+    a, _ = authority_step(ENGAGED, MODE_GUIDED, False)          # disarmed: the mode never changed
+    assert a.override
+    a, ev = authority_step(a, MODE_GUIDED, False, handback_asked=True)
+    assert not a.override and ev.startswith("handed back")
+
+
 def test_release_by_the_ground_station():
     a, _ = authority_step(ENGAGED, MODE_HOLD, True)
     assert not release(a).override
