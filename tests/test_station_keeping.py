@@ -6,7 +6,13 @@ import pytest
 from numpy.testing import assert_allclose
 
 from onboard.drift import ZERO_DRIFT, DriftParams, DriftState, lateral_update
-from onboard.tracking import ZERO_COMMAND, TrackingParams, TrackingState, TrackTarget, track
+from onboard.tracking import (
+    ZERO_COMMAND,
+    TrackingParams,
+    TrackingState,
+    TrackTarget,
+    track,
+)
 from sim_vehicle import plant
 from sim_vehicle.hull import HullCommand, HullParams
 from usv_common.vessel import VesselLimits
@@ -23,7 +29,8 @@ def rest_target(x, y, heading=0.0):
     return TrackTarget(x, y, 0.0, 0.0, 0.0, 0.0, heading, 0.0)
 
 
-def step(tx, ty, yaw=0.0, state=TrackingState(), params=GROUND, drift=(0.0, 0.0), limits=LIM):
+def step(tx, ty, yaw=0.0, state=None, params=GROUND, drift=(0.0, 0.0), limits=LIM):
+    state = TrackingState() if state is None else state
     return track(state, 0.0, 0.0, yaw, rest_target(tx, ty), 1, limits, params, DT, *drift)
 
 
@@ -73,10 +80,10 @@ def test_reverse_choice_has_hysteresis():
 
 def test_bow_goes_into_the_drift_at_rest():
     # on the point, heading east, a 0.4 m/s current setting north: turn toward south (clockwise from east)
-    st, cmd = step(0.0, 0.0, yaw=math.pi / 2, drift=(0.4, 0.0))
+    _, cmd = step(0.0, 0.0, yaw=math.pi / 2, drift=(0.4, 0.0))
     assert cmd.yaw_rate_rad_s == pytest.approx(W_REST) and cmd.speed_m_s == pytest.approx(0.0, abs=1e-12)
     # bow into it (south): no turn, zero ground speed asked (the autopilot holds it against the water)
-    st, cmd = step(0.0, 0.0, yaw=math.pi, drift=(0.4, 0.0))
+    _, cmd = step(0.0, 0.0, yaw=math.pi, drift=(0.4, 0.0))
     assert_allclose((cmd.speed_m_s, cmd.yaw_rate_rad_s), (0.0, 0.0), atol=1e-12)
     # a point 0.2 m to the east (port of a southward bow): a small tilt to port ferries the hull across
     _, cmd = step(0.0, 0.2, yaw=math.pi, drift=(0.4, 0.0))
@@ -130,7 +137,8 @@ def test_water_law_is_untouched_by_the_station_parameters():
 
 
 # ------------------------------------------------------------ the cross-heading observer
-def observe(yaw, v, steps=400, state=None, params=DriftParams()):
+def observe(yaw, v, steps=400, state=None, params=None):
+    params = DriftParams() if params is None else params
     st = DriftState(yaw_rad=yaw) if state is None else state
     for _ in range(steps):
         st = lateral_update(st, yaw, v[0], v[1], params, DT)
