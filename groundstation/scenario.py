@@ -142,6 +142,9 @@ class Scenario:
     def onboard_document(self, vessel: int, vehicle: str, fleet: str, key_file: str | None = None) -> dict[str, Any]:
         """The onboard config file for one vessel of this scenario (the onboard groups of params)."""
         raw = {k: dict(v) for k, v in self.raw_params.items() if k in ONBOARD_GROUPS and v}
+        if "tracking" in ONBOARD_GROUPS and self.node_config(0).tracking.speed_reference != "water":
+            # the onboard process is told what its autopilot's speed target is (auto resolves here)
+            raw.setdefault("tracking", {})["speed_reference"] = self.node_config(0).tracking.speed_reference
         doc: dict[str, Any] = {"vessel": vessel, "vehicle": vehicle, "fleet": fleet, "setting": self.setting,
                                "params": raw}
         if key_file:

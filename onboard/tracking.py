@@ -73,6 +73,9 @@ class TrackingParams:
     station_reverse_m_s: float = param(0.3, "m/s", 0.0, 5.0, "ground, at rest: largest astern speed")
     station_reverse_range_m: float = param(3.0, "m", 0.0, 100.0,
                                            "ground, at rest: back up to a point behind within this (else turn round)")
+    station_reverse_max_drift_m_s: float = param(0.15, "m/s", 0.0, 5.0,
+                                                 "ground, at rest: back up only while the drift estimate is below "
+                                                 "this (astern thrust is weak: into a stronger current the bow goes)")
     station_deadband_m_s: float = param(0.03, "m/s", 0.0, 1.0,
                                         "ground, at rest: keep the heading while the wanted velocity through the drift is below this")
     station_k_p: float = param(0.8, "1/s", 0.0, 20.0, "ground, at rest: heading gain")
@@ -217,7 +220,7 @@ def _track_ground(integral: float, reversing: bool, x_m: float, y_m: float, yaw_
         # back up to a point just behind instead of turning round (hysteresis on the choice); astern
         # thrust is weak, so only in slack water: into a current the bow goes
         slack = params.station_reverse_m_s > 0.0 and \
-            math.hypot(drift_x_m_s, drift_y_m_s) <= 0.5 * params.station_reverse_m_s
+            math.hypot(drift_x_m_s, drift_y_m_s) <= params.station_reverse_max_drift_m_s
         near = rho <= params.station_reverse_range_m
         if not (near and slack):
             reversing = False
