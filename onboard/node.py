@@ -128,6 +128,11 @@ def advance_frame(frame: StructureFrame, dt_s: float) -> StructureFrame:
     )
 
 
+def _published_drift(drift: DriftState, cfg: NodeConfig) -> tuple[float, float]:
+    """The drift estimate the tracker uses (with a ground-speed autopilot: integral plus observer)."""
+    return drift.total if cfg.tracking.speed_reference == "ground" else (drift.x_m_s, drift.y_m_s)
+
+
 def _frame_finite(f: StructureFrame) -> bool:
     return finite(f.x_m, f.y_m, f.vx_m_s, f.vy_m_s, f.ax_m_s2, f.ay_m_s2, f.heading_rad,
                   f.heading_rate_rad_s, f.heading_accel_rad_s2, f.scale, f.scale_rate_1_s,
@@ -194,9 +199,10 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
               and not health & (Health.OUTSIDE_FENCE | Health.OVERRIDE))
     if not active or broadcast is None or shape is None:
         leader = LeaderState(hx, hy, hvx, hvy)
+        pdx, pdy = _published_drift(state.drift, cfg)
         msg = VesselState(now_s, cfg.vessel, slot_i, hx, hy, hvx, hvy, hx, hy, fix.yaw_rad, fix.speed_m_s,
                           int(health), version, hull_vx_m_s=hvx, hull_vy_m_s=hvy,
-                          drift_x_m_s=state.drift.x_m_s, drift_y_m_s=state.drift.y_m_s)
+                          drift_x_m_s=pdx, drift_y_m_s=pdy)
         # the water did not change: keep the drift estimate for the resume
         return (NodeState(leader, TrackingState(0.0, int(mission)), None, state.drift, ff),
                 NodeOutput(ZERO_COMMAND, msg, False))
@@ -262,7 +268,7 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     if ground:
         # the autopilot cancels the along-heading drift: observe the rest across the heading
         drift = lateral_update(drift, fix.yaw_rad, hvx, hvy, cfg.drift, dt_s)
-    drift_x, drift_y = drift.total if ground else (drift.x_m_s, drift.y_m_s)
+    drift_x, drift_y = _published_drift(drift, cfg)
     tstate, cmd = track(state.tracking, hx, hy, fix.yaw_rad, tt, int(mission), cfg.limits, cfg.tracking, dt_s,
                         drift_x, drift_y)
     safe_speed = limit_speed(cmd.speed_m_s, hx, hy, fix.yaw_rad, n_motion, cfg.safety)
@@ -275,5 +281,5 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     msg = VesselState(now_s, cfg.vessel, slot_i, now.x_m, now.y_m, leader.vx_m_s, leader.vy_m_s,
                       hx, hy, fix.yaw_rad, fix.speed_m_s, int(health), version,
                       target.x_m, target.y_m, cmd.speed_m_s, cmd.yaw_rate_rad_s, hvx, hvy,
-                      drift.x_m_s, drift.y_m_s)
+                      *_published_drift(drift, cfg))
     return NodeState(leader, tstate, (target.x_m, target.y_m), drift, ff), NodeOutput(cmd, msg, True)

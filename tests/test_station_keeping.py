@@ -204,3 +204,10 @@ def test_skid_mixer_with_thrust_asymmetry(throttle, steering):
         # a pivot: no net thrust to creep ahead with
         assert otter.thrust_of(left) + otter.thrust_of(right) == pytest.approx(0.0, abs=1e-9)
     assert rate_control.mix_skid(throttle, steering, 1.0) == rate_control.mix_skid(throttle, steering)
+
+
+@pytest.mark.parametrize("reference, expect", [("ground", (0.3, 0.2)), ("water", (0.1, 0.0)), ("auto", (0.1, 0.0))])
+def test_node_publishes_the_drift_its_tracker_uses(reference, expect):
+    from onboard.node import NodeConfig, _published_drift
+    cfg = NodeConfig(0, tracking=TrackingParams(speed_reference=reference))
+    assert_allclose(_published_drift(DriftState(0.1, 0.0, 0.2, 0.2, 0.0), cfg), expect)
