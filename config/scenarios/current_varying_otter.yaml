@@ -19,9 +19,10 @@ path:
   start: [0, 0]
   heading_deg: 0
 params:
-  # the Otter as it is: it turns at about 0.3 rad/s at most (two fixed propellers, 1 s lag), and its
-  # autopilot's skid mixer knows astern thrust is 13.6 of 24.4 kgf (MOT_THST_ASYM), so a pivot does not creep
-  vessel: {max_yaw_rate_rad_s: 0.3}
+  # the autopilot's skid mixer knows the Otter's astern thrust is 13.6 of 24.4 kgf (MOT_THST_ASYM), so a
+  # pivot does not creep ahead.  The hull turns at about 0.3 rad/s at most; the vessel limit stays 0.5
+  # (the station-keeping law turns at 0.3 by itself): measured, 0.3 here also slows the ground
+  # station's reference and the starts get closer (three_line_otter seed 28: 2.32 m against 2.67 m)
   reference: {cruise_speed_m_s: 1.0}
   hull: {model: otter, mot_thst_asym: 1.79, current_north_m_s: 0.15, current_east_m_s: -0.26, current_variation_m_s: 0.15,
          current_correlation_s: 300, current_seed: 7}
