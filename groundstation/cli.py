@@ -38,6 +38,16 @@ def _parse_seeds(text: str) -> list[int]:
     return list(range(lo, hi + 1))
 
 
+def _positive_hz(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in Hz, got {text!r}") from None
+    if not (math.isfinite(v) and 0.0 < v <= 1000.0):
+        raise argparse.ArgumentTypeError(f"rate must be in (0, 1000] Hz, got {text!r}")
+    return v
+
+
 def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Worst case over a sweep at top level, per-seed rows under `runs`."""
     out: dict[str, Any] = {"scenario": runs[0]["scenario"], "setting": runs[0]["setting"],
@@ -193,6 +203,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from groundstation.plots import plot_run
         for p in plot_run(last_record, Path(args.plot), prefix=f"{sc.name}_"):
             print(f"  wrote {p}")
+    if args.record:
+        from groundstation.record_csv import write_record
+        rows = write_record(last_record, args.record, args.record_rate)
+        print(f"  recorded {rows} rows (seed {last_record.seed}) to {args.record}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=2)
@@ -585,6 +599,11 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", metavar="FILE", default=None, help="write the metrics as JSON to FILE")
     p.add_argument("--plot", metavar="DIR", default=None,
                    help="write the run's figures (PNG) into DIR (needs the plot extra: matplotlib)")
+    p.add_argument("--record", metavar="FILE.csv", default=None,
+                   help="write the run's time series (t_s,kind,id,x_m,y_m,yaw_rad,speed_m_s) to FILE.csv "
+                        "(with --seeds: the last seed)")
+    p.add_argument("--record-rate", metavar="HZ", type=_positive_hz, default=None,
+                   help="rows at this rate instead of every ground-station tick")
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -595,7 +614,18 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from groundstation.scenario import load_scenario
 
     run = Path(args.run)
-    if run.suffix == ".tlog" or run.is_dir():
+    if run.suffix == ".csv":
+        from groundstation.record_csv import RecordError, read_record
+        if args.scenario is None:
+            print("usv-gs plot: a --record CSV needs --scenario (the scenario it was recorded from)", file=sys.stderr)
+            return EXIT_USAGE
+        sc = load_scenario(args.scenario, args.setting)
+        try:
+            rec = read_record(run, sc)
+        except (OSError, RecordError) as exc:
+            print(f"usv-gs plot: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+    elif run.suffix == ".tlog" or run.is_dir():
         got = _recorded(run / "mission.tlog" if run.is_dir() else run, args.scenario, args.setting, "plot")
         if isinstance(got, int):
             return got
@@ -609,9 +639,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _plot_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", help="a run folder or its mission.tlog (SITL), or a scenario YAML (lockstep run)")
+    p.add_argument("run", help="a run folder or its mission.tlog (SITL), a --record CSV (with --scenario), "
+                               "or a scenario YAML (lockstep run)")
     p.add_argument("--out", required=True, help="folder for the PNG figures")
-    p.add_argument("--scenario", default=None, help="the mission file of a tlog (default: scenario.yaml beside it)")
+    p.add_argument("--scenario", default=None, help="the mission file of a tlog (default: scenario.yaml beside it) "
+                                                    "or of a CSV (required)")
     p.add_argument("--setting", choices=("default", "paper"), default=None, help="the setting to run or that was run")
     p.add_argument("--seed", type=int, default=None, help="seed of a lockstep run (default: the file's)")
 

@@ -49,6 +49,13 @@ class RunRecord:
     reached_time_s: float | None
     wall_time_s: float
     errors: list               # refusals from the schedule (text)
+    # for the --record time series (None in records rebuilt from a tlog)
+    hull_speed: np.ndarray | None = None     # (T, N) m/s
+    leader_vel: np.ndarray | None = None     # (T, N, 2) m/s, north and east
+    ref_yaw: np.ndarray | None = None        # (T,) rad, clockwise from north
+    ref_speed: np.ndarray | None = None      # (T,) m/s
+    gs_every: int = 1                        # node ticks per ground-station tick
+    decisions: list | None = None            # the ground station's planner decisions [(t_s, text)]
 
 
 def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
@@ -94,6 +101,10 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     rec_t = np.zeros(T)
     hull_xy = np.zeros((T, n, 2))
     hull_yaw = np.zeros((T, n))
+    hull_speed = np.zeros((T, n))
+    leader_vel = np.zeros((T, n, 2))
+    ref_yaw = np.zeros(T)
+    ref_speed = np.zeros(T)
     leader_xy = np.zeros((T, n, 2))
     slot_xy = np.zeros((T, n, 2))
     ref_xy = np.zeros((T, 2))
@@ -151,8 +162,10 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
             act[k, i] = out.active
             hull_xy[k, i] = (h.x_m, h.y_m)
             hull_yaw[k, i] = h.yaw_rad
+            hull_speed[k, i] = h.speed_m_s
             sm = out.state_msg
             leader_xy[k, i] = (sm.leader_x_m, sm.leader_y_m)
+            leader_vel[k, i] = (sm.leader_vx_m_s, sm.leader_vy_m_s)
             slot_xy[k, i] = (sm.target_x_m, sm.target_y_m) if out.active else (math.nan, math.nan)
             hulls[i] = hullsim.step(h, hullsim.HullCommand(c.speed_m_s, c.yaw_rate_rad_s), hp, dt)
             if publish:
@@ -171,6 +184,8 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
         frame = advance_frame(bcast.frame, t - box0.broadcast_rx_s)
         rec_t[k] = t
         ref_xy[k] = (frame.x_m, frame.y_m)
+        ref_yaw[k] = frame.heading_rad
+        ref_speed[k] = math.hypot(frame.vx_m_s, frame.vy_m_s)
         scale[k] = frame.scale
         version[k] = bcast.shape_version
     wall = time.perf_counter() - wall0
@@ -178,4 +193,5 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
         changes.append((ramp_start, steps * dt))
     return RunRecord(sc, seed, rec_t, hull_xy, hull_yaw, leader_xy, slot_xy, ref_xy, scale, version,
                      dict(gs.formations), cmd_rec, sat, act, changes, gs.ref.path_length_m,
-                     gs.status, gs.reason, gs.reached_time_s, wall, errors)
+                     gs.status, gs.reason, gs.reached_time_s, wall, errors,
+                     hull_speed, leader_vel, ref_yaw, ref_speed, gs_every, list(getattr(gs, "decisions", ())))
