@@ -76,7 +76,7 @@ def goal_step(g: GoalState, ref: ReferenceState, cfg: "GsConfig", shape: Shape, 
         r_rim, v_rim = rim(cfg, shape, scale)
         try:
             nav, out = nav_step(nav, state, cfg.path.goal_xy, obs, body_radius_m(cfg, shape, scale), r_rim, v_rim,
-                                p, t_s)
+                                p, t_s, cfg.colregs)
             cmd_v, cmd_w, status, reason = out.speed_m_s, out.yaw_rate_rad_s, out.status, out.reason
         except DwaInputError as exc:
             # a state the planner cannot plan on (non-finite): the safe output is to stop

@@ -58,6 +58,15 @@ class RunRecord:
     decisions: list | None = None            # the ground station's planner decisions [(t_s, text)]
 
 
+def decisions_of(gs: object) -> list:
+    """The ground station's planner decisions [(t_s, text)]: the navigator's and the formation's, in time order."""
+    out = list(getattr(gs, "decisions", ()))
+    goal = getattr(gs, "goal", None)
+    if goal is not None:
+        out += list(goal.nav.events)
+    return sorted(out, key=lambda e: e[0])
+
+
 def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     """Run one scenario to its duration; return the record (metrics: groundstation.metrics)."""
     seed = sc.seed if seed is None else seed
@@ -194,4 +203,4 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     return RunRecord(sc, seed, rec_t, hull_xy, hull_yaw, leader_xy, slot_xy, ref_xy, scale, version,
                      dict(gs.formations), cmd_rec, sat, act, changes, gs.ref.path_length_m,
                      gs.status, gs.reason, gs.reached_time_s, wall, errors,
-                     hull_speed, leader_vel, ref_yaw, ref_speed, gs_every, list(getattr(gs, "decisions", ())))
+                     hull_speed, leader_vel, ref_yaw, ref_speed, gs_every, decisions_of(gs))

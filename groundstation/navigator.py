@@ -14,7 +14,10 @@ monotonic time t_s) returns the next state and one command.
   closest approach to our straight run to the subgoal is too close within
   encounter_lookahead_s makes the subgoal a point astern of it; in its
   short horizon the DWA alone turns ahead of a crossing boat and ends up
-  escorting it.
+  escorting it.  With the rules of the road (colregs, the default setting)
+  this is replaced by groundstation/colregs.py: each encounter classified
+  (head-on, crossing give-way or stand-on, overtaking) and one early,
+  substantial course alteration held, the DWA preferring its side.
 - Oscillation guard: after the turn side changes, the DWA prefers the new
   side for turn_hold_s (prefer_turn_sign), so it cannot flip every tick.
 - Progress: the remaining route length (to the subgoal, then along the
@@ -38,11 +41,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from groundstation.colregs import ColregsParams, Encounter, colregs_step
 from groundstation.dwa import DwaParams, DwaResult, DwaState, check_inputs, dwa_plan, point_clearance
 from groundstation.route import Route, plan_route, segment_clear
 
 logger = logging.getLogger(__name__)
 
+_EVENTS_KEPT = 200    # decisions kept in the navigator's state
 _GOAL_CHANGE_M = 1e-6  # a goal moved by more than this is a new goal
 _CROSSING_COS = math.cos(math.radians(30.0))  # tracks within 30 deg of ours (or opposed) do not cross
 
@@ -64,6 +69,8 @@ class NavState:
     stuck_count: int         # stuck re-plans since the last record approach to the goal
     record_goal_m: float     # closest straight-line distance to the goal so far
     reversals: int           # changes of turn side (diagnostics)
+    encounters: tuple[Encounter, ...] = ()   # COLREGs encounters in progress
+    events: tuple[tuple[float, str], ...] = ()  # decisions (t_s, text), the last _EVENTS_KEPT
 
 
 @dataclass(frozen=True)
@@ -172,15 +179,19 @@ def _stop(nav: NavState, state: DwaState, obs: np.ndarray, body_radius_m: float,
 
 def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
              body_radius_m: float, rim_radius_m: float, rim_speed_limit_m_s: float,
-             params: DwaParams, t_s: float) -> tuple[NavState, NavOutput]:
-    """One planning tick at time t_s (s). Returns the new state and the command."""
+             params: DwaParams, t_s: float, colregs: ColregsParams | None = None) -> tuple[NavState, NavOutput]:
+    """One planning tick at time t_s (s). Returns the new state and the command.
+
+    colregs: the rules of the road for moving obstacles (groundstation/colregs.py);
+    None or disabled: the plain give-way astern of crossing vessels.
+    """
     p = params
     obs = check_inputs(state, goal_xy, obstacles, body_radius_m)
     if not math.isfinite(t_s):
         raise ValueError(f"navigator: non-finite time {t_s!r}")
     goal = (float(goal_xy[0]), float(goal_xy[1]))
     if math.hypot(goal[0] - nav.goal_xy[0], goal[1] - nav.goal_xy[1]) > _GOAL_CHANGE_M:
-        nav = nav_init(state, goal, obs, body_radius_m, p)
+        nav = dataclasses.replace(nav_init(state, goal, obs, body_radius_m, p), events=nav.events)
     if nav.status in ("unreachable", "reached"):
         return nav, _stop(nav, state, obs, body_radius_m, p)
 
@@ -250,11 +261,25 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
     # Oscillation guard: keep the side chosen last for turn_hold_s.
     prefer = nav.last_turn_sign if t_s - nav.turn_changed_t_s < p.turn_hold_s else 0
     subgoal = route.waypoints[idx]
-    astern = _astern_subgoal(xy, subgoal, obs, body_radius_m, p)
-    if astern is not None:
-        subgoal = astern
-        reason = reason or "giving way: passing astern of a crossing vessel"
-    res = dwa_plan(state, subgoal, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s, p, prefer)
+    encounters, events, plan_p = nav.encounters, nav.events, p
+    if colregs is not None and colregs.enabled:
+        run = math.atan2(subgoal[1] - xy[1], subgoal[0] - xy[0])
+        encounters, rules, new = colregs_step(encounters, xy, run, p.v_max_m_s, obs, body_radius_m, p.inflation_m,
+                                              p.static_speed_m_s, colregs, t_s)
+        for text in new:
+            logger.info("navigator: %s", text)
+        if new:
+            events = (events + tuple((t_s, text) for text in new))[-_EVENTS_KEPT:]
+        if rules.subgoal_xy is not None:
+            subgoal, prefer = rules.subgoal_xy, rules.prefer_turn_sign
+            plan_p = dataclasses.replace(p, reversal_penalty=colregs.turn_penalty)
+            reason = reason or rules.reason
+    else:
+        astern = _astern_subgoal(xy, subgoal, obs, body_radius_m, p)
+        if astern is not None:
+            subgoal = astern
+            reason = reason or "giving way: passing astern of a crossing vessel"
+    res = dwa_plan(state, subgoal, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s, plan_p, prefer)
     sign = 0
     if res.yaw_rate_rad_s > p.turn_deadband_rad_s:
         sign = 1
@@ -268,5 +293,5 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
         reason = "no admissible command: safest stop"
 
     nav = NavState(goal, route, idx, last_sign, changed_t, best_m, best_t, "moving", "",
-                   replans, stuck_count, record, reversals)
+                   replans, stuck_count, record, reversals, encounters, events)
     return nav, NavOutput(res.speed_m_s, res.yaw_rate_rad_s, status, reason, subgoal, res)

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from groundstation.colregs import ColregsParams
 from groundstation.dwa import DwaParams
 from groundstation.reference import CirclePath, GoalPath, LinePath, Path, ReferenceParams, WaypointPath
 from groundstation.station import FormationParams, GsConfig
@@ -40,6 +41,7 @@ DEFAULT_ORIGIN = (-35.363261, 149.165230, 584.0)
 PAPER_OVERRIDES: Mapping[str, Mapping[str, Any]] = {
     **ONBOARD_PAPER_OVERRIDES,
     "formation": {"assignment": "fixed"},
+    "colregs": {"enabled": False},
 }
 
 PARAM_GROUPS: Mapping[str, type] = {
@@ -47,6 +49,7 @@ PARAM_GROUPS: Mapping[str, type] = {
     "reference": ReferenceParams,
     "formation": FormationParams,
     "dwa": DwaParams,
+    "colregs": ColregsParams,
     "hull": HullParams,
 }
 
@@ -92,6 +95,7 @@ class Params:
     reference: ReferenceParams = field(default_factory=ReferenceParams)
     formation: FormationParams = field(default_factory=FormationParams)
     dwa: DwaParams = field(default_factory=DwaParams)
+    colregs: ColregsParams = field(default_factory=ColregsParams)
     hull: HullParams = field(default_factory=HullParams)
 
 
@@ -123,7 +127,7 @@ class Scenario:
     def gs_config(self) -> GsConfig:
         p = self.params
         return GsConfig(self.shapes, self.path, p.reference, p.formation, p.leader, p.vessel,
-                        self.obstacles, p.dwa)
+                        self.obstacles, p.dwa, p.colregs)
 
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params

@@ -54,6 +54,7 @@ class GsConfig:
     limits: VesselLimits = field(default_factory=VesselLimits)
     obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
     dwa: Any = None  # groundstation.dwa.DwaParams for a goal path
+    colregs: Any = None  # groundstation.colregs.ColregsParams (None: no rules of the road)
 
 
 @dataclass(frozen=True)
