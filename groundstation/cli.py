@@ -117,6 +117,10 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
             lines.append("  final distances    " + ", ".join(f"{k}: {v:.2f} m" for k, v in m["final_distances_m"].items()))
         for e in m.get("schedule_refusals", []):
             lines.append(f"  refused: {e}")
+        for e in m.get("encounters", []):
+            lines.append(f"  encounter          obstacle {e['obstacle']}: {e['situation']}, passed on the "
+                         f"{e['passed_side']} side, closest {e['cpa_m']:.2f} m, "
+                         f"{'compliant' if e['compliant'] else 'NOT compliant'}")
     elif m.get("settle_times_s_max") is not None:
         lines.append(f"  settle after changes (worst) {_fmt(m['settle_times_s_max'], 's', 1)}")
     lines.append(f"  saturated commands {_fmt(m['commands_saturated_fraction'] * 100.0, '%', 1)}")

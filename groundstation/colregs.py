@@ -21,7 +21,9 @@ classified once, when first seen, and kept until it is over:
 - stand-on (rule 17): crossing from our port side, or overtaking us: keep
   course and speed; when the time to the closest approach falls below
   stand_on_act_s and it has not acted (the approach is still too close),
-  act, and not to port.
+  act, and not to port: for a crossing vessel, keep the course and slow to
+  stand_on_speed_m_s (a formation turns too slowly for a late starboard turn
+  not to run alongside it); for one overtaking us, alter to starboard.
 
 An action (rule 8: early, large enough to be readily apparent, not a
 succession of small alterations) is one course alteration of at least
@@ -72,6 +74,14 @@ class ColregsParams:
                                                          "time and still too close")
     turn_penalty: float = param(1.0, "-", 0.0, 10.0, "DWA score penalty of a turn against the alteration while "
                                                      "one is held")
+    turn_rate_rad_s: float = param(0.15, "rad/s", 0.01, 3.0, "while turning onto an altered course, the DWA's top "
+                                                             "speed leaves the outermost slot room for this turn "
+                                                             "rate (rule 8: readily apparent)")
+    stand_on_speed_m_s: float = param(0.3, "m/s", 0.0, 5.0, "stand-on acting on a crossing vessel: keep the "
+                                                          "course, slow to this (rule 17: not to port) until "
+                                                          "the run is clear")
+    on_course_deg: float = param(5.0, "deg", 0.5, 45.0, "within this of the altered course, the top speed is "
+                                                        "restored")
 
 
 @dataclass(frozen=True)
@@ -202,6 +212,8 @@ class ColregsOutput:
     subgoal_xy: tuple[float, float] | None
     prefer_turn_sign: int
     reason: str
+    course_rad: float | None = None      # the altered course held
+    speed_cap_m_s: float | None = None   # a speed reduction held (stand-on)
 
 
 def colregs_step(encounters: tuple[Encounter, ...], own_xy: tuple[float, float], run_course_rad: float,
@@ -248,10 +260,17 @@ def colregs_step(encounters: tuple[Encounter, ...], own_xy: tuple[float, float],
             continue
         must_act = e.situation in (HEAD_ON, GIVE_WAY, OVERTAKING) or ap.t_s <= p.stand_on_act_s
         if e.course_rad is None and must_act and not clear:
-            c = choose_alteration(e.situation, own_xy, run_course_rad, run_speed_m_s, o_xy, o_v, keep, p)
-            e = dataclasses.replace(e, course_rad=c, t_act_s=t_s)
-            events.append(f"t={t_s:.1f} s: obstacle {k}: {e.situation}: course altered "
-                          f"{math.degrees(wrap_pi(c - run_course_rad)):+.0f} deg")
+            if e.situation == STAND_ON:
+                # rule 17(c): not to port for a vessel on our port side; a starboard turn would run
+                # alongside it, so keep the course and slow down: it passes ahead
+                e = dataclasses.replace(e, course_rad=run_course_rad, t_act_s=t_s)
+                events.append(f"t={t_s:.1f} s: obstacle {k}: {e.situation}: it has not given way; course kept, "
+                              f"speed reduced to {p.stand_on_speed_m_s:.1f} m/s")
+            else:
+                c = choose_alteration(e.situation, own_xy, run_course_rad, run_speed_m_s, o_xy, o_v, keep, p)
+                e = dataclasses.replace(e, course_rad=c, t_act_s=t_s)
+                events.append(f"t={t_s:.1f} s: obstacle {k}: {e.situation}: course altered "
+                              f"{math.degrees(wrap_pi(c - run_course_rad)):+.0f} deg")
         kept.append(e)
     acting = [e for e in kept if e.course_rad is not None and not e.done]
     if not acting:
@@ -262,4 +281,6 @@ def colregs_step(encounters: tuple[Encounter, ...], own_xy: tuple[float, float],
     assert c is not None
     goal = (own_xy[0] + _AHEAD_M * math.cos(c), own_xy[1] + _AHEAD_M * math.sin(c))
     side = 1 if wrap_pi(c - run_course_rad) >= 0.0 else -1
-    return tuple(kept), ColregsOutput(goal, side, f"COLREGs: {e.situation} with obstacle {e.obstacle}"), events
+    cap = p.stand_on_speed_m_s if e.situation == STAND_ON else None
+    return (tuple(kept), ColregsOutput(goal, side, f"COLREGs: {e.situation} with obstacle {e.obstacle}", c, cap),
+            events)

@@ -21,6 +21,9 @@ Definitions (SI; all distances hull centre to hull centre unless stated):
   hull is within 10 m of an obstacle's edge, from the first tick at which the
   formation was within tolerance (the paper's Figure 22b); null without
   obstacles.
+- encounters: one entry per moving obstacle, {obstacle, situation,
+  passed_side, cpa_m, compliant} (groundstation/encounters.py).
+- decisions: the ground station's planner decisions, "t=... s: ..." (text).
 - reference_distance_error_m: largest | |hull - reference| - design | over the
   steady window (the paper's figures 13 and 16).
 """
@@ -31,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from groundstation.encounters import encounter_metrics
 from groundstation.lockstep import RunRecord
 from groundstation.reference import GoalPath, WaypointPath
 
@@ -154,4 +158,6 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
         "status": rec.status,
         "reason": rec.reason,
         "schedule_refusals": list(rec.errors),
+        "encounters": encounter_metrics(rec),
+        "decisions": [text for _, text in (rec.decisions or [])],
     }

@@ -273,6 +273,14 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
         if rules.subgoal_xy is not None:
             subgoal, prefer = rules.subgoal_xy, rules.prefer_turn_sign
             plan_p = dataclasses.replace(p, reversal_penalty=colregs.turn_penalty)
+            off = abs(math.remainder((rules.course_rad or 0.0) - state.yaw_rad, 2.0 * math.pi))
+            if rules.speed_cap_m_s is not None:
+                plan_p = dataclasses.replace(plan_p, v_max_m_s=max(p.v_min_m_s + 0.05, rules.speed_cap_m_s))
+            elif off > math.radians(colregs.on_course_deg):
+                # slow enough that the outermost slot allows a readily apparent turn rate
+                v_turn = rim_speed_limit_m_s - colregs.turn_rate_rad_s * rim_radius_m
+                v_cap = max(p.v_min_m_s + 0.05, min(p.v_max_m_s, v_turn))
+                plan_p = dataclasses.replace(plan_p, v_max_m_s=v_cap)
             reason = reason or rules.reason
     else:
         astern = _astern_subgoal(xy, subgoal, obs, body_radius_m, p)

@@ -7,7 +7,7 @@
 name: colregs_all
 description: "Head-on, crossing from starboard, crossing from port and overtaking in one mission (COLREGs 13-17)."
 setting: default
-duration_s: 300
+duration_s: 320
 seed: 0
 formation:
   shapes:
@@ -30,5 +30,5 @@ obstacles:
   # from port: eastward at 1 m/s, where the fleet is at t ~ 160 s (231, 24) after the first two
   - {x_m: 231, y_m: -136, radius_m: 2.0, vx_m_s: 0.0, vy_m_s: 1.0}
   # ahead on the fleet's track, northward at 0.5 m/s: the fleet comes up on it near (336, 22);
-  # it reaches the goal (where the fleet waits) after the run ends (t = 300 s: it is at x = 371 m)
+  # it reaches the goal (where the fleet waits) after the run ends (t = 320 s: it is at x = 381 m)
   - {x_m: 221, y_m: 23, radius_m: 2.0, vx_m_s: 0.5, vy_m_s: 0.0}
