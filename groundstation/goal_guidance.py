@@ -51,17 +51,27 @@ def rim(cfg: "GsConfig", shape: Shape, scale: float) -> tuple[float, float]:
 
 
 def goal_init(cfg: "GsConfig", path: GoalPath, shape: Shape, scale: float,
-              start_xy: tuple[float, float] | None = None, heading_rad: float | None = None) -> GoalState:
-    """Plan from the path's start (or from start_xy/heading_rad when a mission resumes)."""
+              start_xy: tuple[float, float] | None = None, heading_rad: float | None = None,
+              route_bodies: tuple[float, ...] | None = None) -> GoalState:
+    """Plan from the path's start (or from start_xy/heading_rad when a mission resumes).
+
+    route_bodies: the bodies of the allowed configurations (groundstation/adapt.py), the original first.
+    """
     xy = path.start_xy if start_xy is None else start_xy
     start = DwaState(xy[0], xy[1], path.heading_rad if heading_rad is None else heading_rad, 0.0, 0.0)
-    nav = nav_init(start, path.goal_xy, cfg.obstacles, body_radius_m(cfg, shape, scale), cfg.dwa)
+    nav = nav_init(start, path.goal_xy, cfg.obstacles, body_radius_m(cfg, shape, scale), cfg.dwa, route_bodies,
+                   cfg.formation.adapt_penalty_m)
     return GoalState(nav, status=nav.status, reason=nav.reason)
 
 
 def goal_step(g: GoalState, ref: ReferenceState, cfg: "GsConfig", shape: Shape, scale: float,
-              t_s: float, dt_s: float) -> tuple[GoalState, ReferenceState, str, str]:
-    """Plan if due, then move the reference by dt toward the planned (v, w)."""
+              t_s: float, dt_s: float, body_m: float | None = None,
+              route_bodies: tuple[float, ...] | None = None) -> tuple[GoalState, ReferenceState, str, str]:
+    """Plan if due, then move the reference by dt toward the planned (v, w).
+
+    body_m: the DWA's body when the formation adapts (default: body_radius_m of shape and scale);
+    route_bodies: the allowed configurations' bodies for the route (groundstation/adapt.py).
+    """
     p = cfg.dwa
     assert isinstance(cfg.path, GoalPath)
     cmd_v, cmd_w, nav, status, reason = g.cmd_speed_m_s, g.cmd_yaw_rate_rad_s, g.nav, g.status, g.reason
@@ -75,8 +85,9 @@ def goal_step(g: GoalState, ref: ReferenceState, cfg: "GsConfig", shape: Shape, 
         state = DwaState(ref.x_m, ref.y_m, ref.heading_rad, g.speed_m_s, g.yaw_rate_rad_s)
         r_rim, v_rim = rim(cfg, shape, scale)
         try:
-            nav, out = nav_step(nav, state, cfg.path.goal_xy, obs, body_radius_m(cfg, shape, scale), r_rim, v_rim,
-                                p, t_s, cfg.colregs)
+            body = body_radius_m(cfg, shape, scale) if body_m is None else body_m
+            nav, out = nav_step(nav, state, cfg.path.goal_xy, obs, body, r_rim, v_rim, p, t_s, cfg.colregs,
+                                route_bodies, cfg.formation.adapt_penalty_m)
             cmd_v, cmd_w, status, reason = out.speed_m_s, out.yaw_rate_rad_s, out.status, out.reason
         except DwaInputError as exc:
             # a state the planner cannot plan on (non-finite): the safe output is to stop

@@ -69,6 +69,7 @@ class NavState:
     stuck_count: int         # stuck re-plans since the last record approach to the goal
     record_goal_m: float     # closest straight-line distance to the goal so far
     reversals: int           # changes of turn side (diagnostics)
+    route_body_m: float = math.nan           # the body the route was planned for (m)
     encounters: tuple[Encounter, ...] = ()   # COLREGs encounters in progress
     events: tuple[tuple[float, str], ...] = ()  # decisions (t_s, text), the last _EVENTS_KEPT
 
@@ -101,6 +102,30 @@ def _plan(xy: tuple[float, float], goal_xy: tuple[float, float], static: np.ndar
           body_radius_m: float, params: DwaParams) -> Route:
     return plan_route(xy, goal_xy, static, _route_clearance(body_radius_m, params),
                       hard_clearance_m=body_radius_m, polygon_sides=params.route_polygon_sides)
+
+
+def _plan_best(xy: tuple[float, float], goal_xy: tuple[float, float], static: np.ndarray,
+               bodies: tuple[float, ...], params: DwaParams, penalty_m: float) -> tuple[Route, float]:
+    """The route of the allowed body (first: the formation as it is) that is shortest, others paying penalty_m.
+
+    Unreachable only when no body has a route; the reason names each.
+    """
+    best: tuple[float, Route, float] | None = None
+    reasons = []
+    for k, body in enumerate(bodies):
+        r = _plan(xy, goal_xy, static, body, params)
+        if not r.reachable:
+            reasons.append(f"body {body:.1f} m: {r.reason}")
+            continue
+        cost = r.length_m + (penalty_m if k else 0.0)
+        if best is None or cost < best[0] - 1e-9:
+            best = (cost, r, body)
+    if best is None:
+        if len(bodies) == 1:
+            return _plan(xy, goal_xy, static, bodies[0], params), bodies[0]
+        why = "no route for any allowed configuration: " + "; ".join(reasons)
+        return Route(False, (), math.inf, why), bodies[-1]
+    return best[1], best[2]
 
 
 def _astern_subgoal(xy: tuple[float, float], subgoal: tuple[float, float], obstacles: np.ndarray,
@@ -157,16 +182,25 @@ def _remaining_m(xy: tuple[float, float], route: Route, index: int) -> float:
 
 
 def nav_init(start: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
-             body_radius_m: float, params: DwaParams) -> NavState:
-    """Plan the route for a new goal. obstacles (K, 5) as for dwa_plan."""
+             body_radius_m: float, params: DwaParams, route_bodies: tuple[float, ...] | None = None,
+             route_penalty_m: float = 0.0) -> NavState:
+    """Plan the route for a new goal. obstacles (K, 5) as for dwa_plan.
+
+    route_bodies: the bodies (m) of the configurations the formation may take
+    (groundstation/adapt.py), the one in force first; the route is planned for
+    the best of them (others pay route_penalty_m).  Default: body_radius_m only.
+    """
     obs = check_inputs(start, goal_xy, obstacles, body_radius_m)
     goal = (float(goal_xy[0]), float(goal_xy[1]))
-    route = _plan((start.x_m, start.y_m), goal, _static(obs, params), body_radius_m, params)
+    bodies = route_bodies or (body_radius_m,)
+    route, route_body = _plan_best((start.x_m, start.y_m), goal, _static(obs, params), bodies, params,
+                                   route_penalty_m)
     status = "moving" if route.reachable else "unreachable"
     if not route.reachable:
         logger.warning("navigator: goal %s unreachable: %s", goal, route.reason)
     record = math.hypot(goal[0] - start.x_m, goal[1] - start.y_m)
-    return NavState(goal, route, 0, 0, -math.inf, math.inf, math.nan, status, route.reason, 0, 0, record, 0)
+    return NavState(goal, route, 0, 0, -math.inf, math.inf, math.nan, status, route.reason, 0, 0, record, 0,
+                    route_body)
 
 
 def _stop(nav: NavState, state: DwaState, obs: np.ndarray, body_radius_m: float,
@@ -179,11 +213,14 @@ def _stop(nav: NavState, state: DwaState, obs: np.ndarray, body_radius_m: float,
 
 def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
              body_radius_m: float, rim_radius_m: float, rim_speed_limit_m_s: float,
-             params: DwaParams, t_s: float, colregs: ColregsParams | None = None) -> tuple[NavState, NavOutput]:
+             params: DwaParams, t_s: float, colregs: ColregsParams | None = None,
+             route_bodies: tuple[float, ...] | None = None, route_penalty_m: float = 0.0
+             ) -> tuple[NavState, NavOutput]:
     """One planning tick at time t_s (s). Returns the new state and the command.
 
     colregs: the rules of the road for moving obstacles (groundstation/colregs.py);
     None or disabled: the plain give-way astern of crossing vessels.
+    route_bodies, route_penalty_m: as for nav_init (re-plans choose again).
     """
     p = params
     obs = check_inputs(state, goal_xy, obstacles, body_radius_m)
@@ -191,7 +228,8 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
         raise ValueError(f"navigator: non-finite time {t_s!r}")
     goal = (float(goal_xy[0]), float(goal_xy[1]))
     if math.hypot(goal[0] - nav.goal_xy[0], goal[1] - nav.goal_xy[1]) > _GOAL_CHANGE_M:
-        nav = dataclasses.replace(nav_init(state, goal, obs, body_radius_m, p), events=nav.events)
+        nav = dataclasses.replace(nav_init(state, goal, obs, body_radius_m, p, route_bodies, route_penalty_m),
+                                  events=nav.events)
     if nav.status in ("unreachable", "reached"):
         return nav, _stop(nav, state, obs, body_radius_m, p)
 
@@ -202,15 +240,18 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
         return nav, _stop(nav, state, obs, body_radius_m, p)
 
     static = _static(obs, p)
-    hard_r = static[:, 2] + body_radius_m
-    keep_r = static[:, 2] + body_radius_m + p.inflation_m
+    bodies = route_bodies or (body_radius_m,)
+    # without alternatives the route follows the body as it is (an operator may scale it)
+    route_body = nav.route_body_m if route_bodies and math.isfinite(nav.route_body_m) else body_radius_m
+    hard_r = static[:, 2] + route_body
+    keep_r = static[:, 2] + route_body + p.inflation_m
     centres = static[:, :2]
     route, idx = nav.route, nav.wp_index
     replans, reason = nav.replans, ""
 
     # Re-plan when the straight line to the subgoal would hit a static obstacle.
     if not segment_clear(xy, route.waypoints[idx], centres, hard_r):
-        route, idx, replans = _plan(xy, goal, static, body_radius_m, p), 0, replans + 1
+        (route, route_body), idx, replans = _plan_best(xy, goal, static, bodies, p, route_penalty_m), 0, replans + 1
         reason = "re-planned: the leg to the subgoal was blocked"
         logger.info("navigator: %s at (%.1f, %.1f)", reason, xy[0], xy[1])
         if not route.reachable:
@@ -248,7 +289,7 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
                                       reason=why, replans=replans, stuck_count=stuck_count,
                                       record_goal_m=record)
             return nav, _stop(nav, state, obs, body_radius_m, p)
-        route, idx, replans = _plan(xy, goal, static, body_radius_m, p), 0, replans + 1
+        (route, route_body), idx, replans = _plan_best(xy, goal, static, bodies, p, route_penalty_m), 0, replans + 1
         status = "stuck"
         reason = f"stuck: no progress of {p.stuck_progress_m:.1f} m in {p.stuck_window_s:.0f} s; re-planned"
         logger.info("navigator: %s (%d of %d)", reason, stuck_count, p.max_replans)
@@ -301,5 +342,5 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
         reason = "no admissible command: safest stop"
 
     nav = NavState(goal, route, idx, last_sign, changed_t, best_m, best_t, "moving", "",
-                   replans, stuck_count, record, reversals, encounters, events)
+                   replans, stuck_count, record, reversals, route_body, encounters, events)
     return nav, NavOutput(res.speed_m_s, res.yaw_rate_rad_s, status, reason, subgoal, res)

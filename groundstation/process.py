@@ -325,7 +325,9 @@ class GroundStation:
         ok, answer = True, ""
         try:
             if c == CMD_STATUS:
-                answer = f"{self.phase}, mission {self.gs.mission.name.lower()}"
+                from groundstation.adapt import note
+                adapted = note(self.gs.adapt, self.gs.adapt_configs)
+                answer = f"{self.phase}, mission {self.gs.mission.name.lower()}" + (f"; {adapted}" if adapted else "")
             elif self.phase not in ("running", "assigning", "waiting") or self.gs.mission == MissionState.ABORTED:
                 ok, answer = False, f"the mission is {self.phase} ({self.gs.mission.name.lower()})"
             elif c == CMD_SHAPE:

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from groundstation.adapt import AdaptSpec
 from groundstation.colregs import ColregsParams
 from groundstation.dwa import DwaParams
 from groundstation.reference import CirclePath, GoalPath, LinePath, Path, ReferenceParams, WaypointPath
@@ -123,11 +124,12 @@ class Scenario:
     origin: Origin = Origin(*DEFAULT_ORIGIN)
     compare: CompareSpec | None = None
     geofence: tuple[tuple[float, float], ...] | None = None
+    adapt: AdaptSpec | None = None
 
     def gs_config(self) -> GsConfig:
         p = self.params
         return GsConfig(self.shapes, self.path, p.reference, p.formation, p.leader, p.vessel,
-                        self.obstacles, p.dwa, p.colregs)
+                        self.obstacles, p.dwa, p.colregs, self.adapt)
 
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params
@@ -298,7 +300,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     raw_params = top.raw("params", {}) or {}
     params = build_params(raw_params, setting, source)
 
-    fr = top.child("formation", ("shapes", "shape", "scale"))
+    fr = top.child("formation", ("shapes", "shape", "scale", "adapt"))
     shapes_raw = fr.raw("shapes")
     if not isinstance(shapes_raw, Mapping) or not shapes_raw:
         raise ConfigError(source, "formation.shapes", "expected a mapping of shape name -> list of [x, y] slots")
@@ -331,6 +333,19 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
         return value
 
     scale = scale_ok(fr.num("scale", 1.0), "formation.scale")
+    adapt = None
+    if fr.has("adapt"):
+        ar = fr.child("adapt", ("shapes", "scale_min"))
+        names = ar.raw("shapes", []) or []
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise ConfigError(source, "formation.adapt.shapes", f"expected a list of shape names, got {names!r}")
+        for i, n in enumerate(names):
+            if n not in shapes:
+                raise ConfigError(source, f"formation.adapt.shapes[{i}]", f"unknown shape {n!r} (known: {', '.join(shapes)})")
+        smin = scale_ok(ar.num("scale_min"), "formation.adapt.scale_min") if ar.has("scale_min") else None
+        if smin is not None and smin > scale:
+            raise ConfigError(source, "formation.adapt.scale_min", f"{smin} is above the formation's scale {scale}")
+        adapt = AdaptSpec(tuple(names), smin)
 
     vr = top.child("vessels", ("count", "start"))
     count = vr.integer("count", n_slots, 1, 500)
@@ -417,7 +432,8 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
                     duration_s=top.num("duration_s", lo=0.1, hi=1e6), seed=top.integer("seed", 0, 0, 2**32 - 1),
                     shapes=shapes, shape=shape_name, scale=scale, vessels=count, poses=poses,
                     random_start=random_start, path=path, schedule=tuple(schedule), obstacles=obstacles,
-                    params=params, raw_params=raw_params, origin=origin, compare=compare, geofence=geofence)
+                    params=params, raw_params=raw_params, origin=origin, compare=compare, geofence=geofence,
+                    adapt=adapt)
 
 
 def load_scenario(path: str | FsPath, setting: str | None = None) -> Scenario:

@@ -37,6 +37,14 @@ class FormationParams:
     scale_max: float = param(3.0, "-", 1.0, 20.0, "largest scale an operator may ask for")
     body_margin_m: float = param(0.5, "m", 0.0, 20.0, "added to farthest slot + hull radius for the DWA's one-vessel radius")
     rim_speed_fraction: float = param(0.9, "-", 0.1, 1.0, "outermost slot speed bound, as a fraction of a vessel's top speed")
+    adapt_lookahead_m: float = param(45.0, "m", 1.0, 1000.0,
+                                     "formation.adapt: the route this far ahead must fit the configuration in force")
+    adapt_hold_s: float = param(10.0, "s", 0.0, 600.0, "formation.adapt: restore no sooner than this after a change")
+    adapt_settle_s: float = param(15.0, "s", 0.0, 600.0,
+                                  "formation.adapt: after a shape change the body is the larger of the two this long")
+    adapt_penalty_m: float = param(20.0, "m", 0.0, 10000.0,
+                                   "formation.adapt: a route needing another configuration must be this much shorter")
+    adapt_period_s: float = param(1.0, "s", 0.1, 60.0, "formation.adapt: how often the configuration is decided")
     assignment: str = param("optimal", "-", None, None,
                             "vessel-to-slot assignment at start and shape change: optimal (least squared distance) "
                             "or fixed (vessel i to slot i, the paper)", choices=("optimal", "fixed"))
@@ -55,6 +63,7 @@ class GsConfig:
     obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
     dwa: Any = None  # groundstation.dwa.DwaParams for a goal path
     colregs: Any = None  # groundstation.colregs.ColregsParams (None: no rules of the road)
+    adapt: Any = None    # groundstation.adapt.AdaptSpec (None: the formation keeps its shape and scale)
 
 
 @dataclass(frozen=True)
@@ -74,6 +83,13 @@ class GsState:
     reached_time_s: float | None = None
     status: str = "moving"
     reason: str = ""
+    adapt: Any = None          # groundstation.adapt.AdaptState when the mission allows reshaping
+    adapt_configs: tuple = ()  # its configurations, the original first
+    next_adapt_s: float = 0.0
+    decisions: tuple = ()      # the formation's decisions (t_s, text), the last _DECISIONS_KEPT
+
+
+_DECISIONS_KEPT = 200
 
 
 def gs_init(cfg: GsConfig, shape_name: str, scale: float, first_version: int = 0) -> GsState:
@@ -86,13 +102,19 @@ def gs_init(cfg: GsConfig, shape_name: str, scale: float, first_version: int = 0
     check_shape(shape, cfg.leader.r0_m)
     _check_scale(cfg, scale)
     goal = None
+    adapt, configs = None, ()
     if isinstance(cfg.path, GoalPath):
         from groundstation.goal_guidance import goal_init
-        goal = goal_init(cfg, cfg.path, shape, scale)
+        if cfg.adapt is not None:
+            from groundstation.adapt import adapt_init, configurations
+            configs = configurations(cfg, cfg.adapt, shape_name, scale)
+            adapt = adapt_init(configs)
+        goal = goal_init(cfg, cfg.path, shape, scale, route_bodies=tuple(c.body_m for c in configs) or None)
     identity = tuple(range(len(shape.slots)))
     v = first_version
     return GsState(0.0, MissionState.IDLE, path_start(cfg.path), shape_name, v,
-                   {v: ShapeAnnouncement(v, shape, identity)}, scale, scale, goal=goal)
+                   {v: ShapeAnnouncement(v, shape, identity)}, scale, scale, goal=goal, adapt=adapt,
+                   adapt_configs=configs)
 
 
 def gs_resume(cfg: GsConfig, shape_name: str, scale: float, x_m: float, y_m: float, heading_rad: float,
@@ -170,6 +192,35 @@ def frame_of(state: GsState) -> StructureFrame:
                           r.heading_rate_rad_s, r.heading_accel_rad_s2, state.scale, state.scale_rate_1_s, 0.0)
 
 
+def _adapt(state: GsState, cfg: GsConfig, t: float) -> GsState:
+    """Decide the configuration for the route ahead (groundstation/adapt.py) and ask for it."""
+    import logging
+
+    from groundstation.adapt import adapt_decide
+    f = cfg.formation
+    nav = state.goal.nav
+    obs = cfg.obstacles
+    static = obs[np.hypot(obs[:, 3], obs[:, 4]) <= cfg.dwa.static_speed_m_s] if len(obs) else obs
+    wps = nav.route.waypoints[nav.wp_index:] if nav.route.reachable else (nav.goal_xy,)
+    st, why = adapt_decide(state.adapt, state.adapt_configs, (state.ref.x_m, state.ref.y_m), wps, static,
+                           cfg.dwa.inflation_m, f.adapt_lookahead_m, f.adapt_hold_s, t)
+    state = replace(state, adapt=st, next_adapt_s=t + f.adapt_period_s)
+    if not why:
+        return state
+    logging.getLogger(__name__).info("ground station: %s", why)
+    want = st.active
+    if want.shape != state.shape_name:
+        # the hulls are near their structure points: assign the new slots from there
+        ann = current(state)
+        frame = frame_of(state)
+        where = [(p.x_m, p.y_m) for p in (slot_target(frame, ann.shape.slots[ann.assignment[v]])
+                                          for v in range(len(ann.assignment)))]
+        state = _announce(state, cfg, want.shape, cfg.shapes[want.shape], where)
+    state = replace(state, scale_target=want.scale,
+                    decisions=(state.decisions + ((t, why),))[-_DECISIONS_KEPT:])
+    return state
+
+
 def gs_step(state: GsState, cfg: GsConfig, dt_s: float) -> tuple[GsState, StructureBroadcast, ShapeAnnouncement]:
     """Advance the ground station by dt; return the broadcast and the current shape."""
     t = state.time_s + dt_s
@@ -177,8 +228,17 @@ def gs_step(state: GsState, cfg: GsConfig, dt_s: float) -> tuple[GsState, Struct
     if state.mission == MissionState.RUNNING:
         if goal is not None:
             from groundstation.goal_guidance import goal_step
+            if state.adapt is not None and t + 1e-9 >= state.next_adapt_s:
+                state = _adapt(state, cfg, t)
+                ref, goal = state.ref, state.goal
             shape = current(state).shape
-            goal, ref, status, reason = goal_step(goal, ref, cfg, shape, state.scale, t, dt_s)
+            body, bodies = None, None
+            if state.adapt is not None:
+                from groundstation.adapt import body_of, dwa_body_m
+                end_on = state.shape_name != state.adapt_configs[0].shape
+                body = dwa_body_m(state.adapt, body_of(cfg, shape, state.scale, end_on), cfg.formation.adapt_settle_s, t)
+                bodies = tuple(c.body_m for c in state.adapt_configs)
+            goal, ref, status, reason = goal_step(goal, ref, cfg, shape, state.scale, t, dt_s, body, bodies)
         else:
             ref = reference_step(ref, cfg.path, cfg.reference, dt_s)
             status = "reached" if ref.done else "moving"
