@@ -18,6 +18,9 @@ monotonic time t_s) returns the next state and one command.
   this is replaced by groundstation/colregs.py: each encounter classified
   (head-on, crossing give-way or stand-on, overtaking) and one early,
   substantial course alteration held, the DWA preferring its side.
+- Turning onto the goal: the top speed is capped so the turning circle
+  the rim allows reaches the goal (turn_speed_cap); a big formation
+  otherwise orbits a goal inside its turning circle.
 - Oscillation guard: after the turn side changes, the DWA prefers the new
   side for turn_hold_s (prefer_turn_sign), so it cannot flip every tick.
 - Progress: the remaining route length (to the subgoal, then along the
@@ -168,6 +171,28 @@ def _astern_subgoal(xy: tuple[float, float], subgoal: tuple[float, float], obsta
     o = moving[k]
     sp = math.hypot(o[3], o[4])
     return (float(o[0] - o[3] / sp * keep[k]), float(o[1] - o[4] / sp * keep[k]))
+
+
+def turn_speed_cap(state: DwaState, subgoal: tuple[float, float], rim_radius_m: float,
+                   rim_speed_limit_m_s: float, params: DwaParams) -> float:
+    """Top speed (m/s) at which the formation can still turn onto the subgoal instead of orbiting it.
+
+    The circle tangent to the heading through the subgoal has radius
+    R = d / (2 |sin a|) (d the distance, a the bearing off the bow).  At speed
+    v the turn rate is bounded by omega_max and by the rim, (V - v) / r, so
+    the turn radius v / omega fits R for v <= min(R omega_max, R V / (r + R)).
+    A large formation (r big) must slow to turn: without this the DWA keeps
+    its speed and circles a goal inside its turning circle.
+    """
+    dx, dy = subgoal[0] - state.x_m, subgoal[1] - state.y_m
+    d = math.hypot(dx, dy)
+    a = math.remainder(math.atan2(dy, dx) - state.yaw_rad, 2.0 * math.pi)
+    s = abs(math.sin(a)) if abs(a) < 0.5 * math.pi else 1.0        # behind the beam: the tightest circle
+    if s < 1e-6 or d <= 0.0:
+        return params.v_max_m_s
+    r_need = d / (2.0 * s)
+    cap = min(r_need * params.omega_max_rad_s, r_need * rim_speed_limit_m_s / (rim_radius_m + r_need))
+    return min(params.v_max_m_s, cap)
 
 
 def _remaining_m(xy: tuple[float, float], route: Route, index: int) -> float:
@@ -328,6 +353,10 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
         if astern is not None:
             subgoal = astern
             reason = reason or "giving way: passing astern of a crossing vessel"
+    # the goal only: a waypoint is switched past within switch_radius_m, the goal must be reached
+    cap = turn_speed_cap(state, subgoal, rim_radius_m, rim_speed_limit_m_s, p) if subgoal == goal else math.inf
+    if cap < plan_p.v_max_m_s:
+        plan_p = dataclasses.replace(plan_p, v_max_m_s=max(p.v_min_m_s + 0.05, cap))
     res = dwa_plan(state, subgoal, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s, plan_p, prefer)
     sign = 0
     if res.yaw_rate_rad_s > p.turn_deadband_rad_s:
