@@ -4,7 +4,10 @@ One entry per moving obstacle (speed above the navigator's static_speed_m_s):
 
 - ``obstacle``: its index in the scenario;
 - ``situation``: as the navigator classified it (groundstation/colregs.py,
-  from the run's decisions), "none" when it never was a risk;
+  from the run's decisions); when the navigator did not (rules off), by the
+  same classification at the first tick its rule would have seen a risk
+  (the direct course to the goal at the DWA's top speed); "none" when it
+  never was a risk;
 - ``passed_side``: on which side of the formation's reference (relative to
   its heading at the closest approach) the obstacle passed: "port" or
   "starboard";
@@ -25,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.colregs import GIVE_WAY, HEAD_ON, OVERTAKEN, STAND_ON, SITUATIONS
+from groundstation.colregs import GIVE_WAY, HEAD_ON, OVERTAKEN, STAND_ON, SITUATIONS, classify, cpa, keep_m
 
 MIN_CLEARANCE_M = 1.0
 ALTERATION_DEG = 10.0      # a heading change beyond this from the heading when first classified is an alteration
@@ -45,6 +48,27 @@ def _situations(decisions: list) -> dict[int, tuple[float, str]]:
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _first_risk(rec: Any, k: int, px: np.ndarray, py: np.ndarray, v: tuple[float, float],
+                radius_m: float) -> tuple[float | None, str]:
+    """(t_s, situation) where the rule's risk test first holds for obstacle k, else (None, "none")."""
+    sc = rec.scenario
+    p, dwa = sc.params.colregs, sc.params.dwa
+    goal = getattr(sc.path, "goal_xy", None)
+    if goal is None:
+        return None, "none"
+    from groundstation.goal_guidance import body_radius_m
+    cfg = sc.gs_config()
+    keep = keep_m(radius_m, body_radius_m(cfg, sc.shapes[sc.shape], sc.scale), dwa.inflation_m, p)
+    for j in range(0, len(rec.t_s), max(1, rec.gs_every)):
+        xy = (float(rec.ref_xy[j, 0]), float(rec.ref_xy[j, 1]))
+        course = math.atan2(goal[1] - xy[1], goal[0] - xy[0])
+        run_v = (dwa.v_max_m_s * math.cos(course), dwa.v_max_m_s * math.sin(course))
+        ap = cpa(xy, run_v, (float(px[j]), float(py[j])), v)
+        if 0.0 < ap.t_s <= p.lookahead_s and ap.d_m < keep:
+            return float(rec.t_s[j]), classify(xy, course, dwa.v_max_m_s, (float(px[j]), float(py[j])), v, p)
+    return None, "none"
 
 
 def encounter_metrics(rec: Any) -> list[dict[str, Any]]:
@@ -69,6 +93,8 @@ def encounter_metrics(rec: Any) -> list[dict[str, Any]]:
         bearing = float(_wrap(np.array(math.atan2(ry[kc], rx[kc]) - rec.ref_yaw[kc])))
         side = "starboard" if bearing > 0.0 else "port"
         t0, situation = seen.get(k, (None, "none"))
+        if t0 is None:
+            t0, situation = _first_risk(rec, k, px, py, (vx, vy), r)
         ok = cpa_m >= MIN_CLEARANCE_M
         if t0 is not None:
             k0 = int(np.searchsorted(t, t0))

@@ -60,3 +60,22 @@ def test_a_static_or_distant_obstacle_is_no_encounter():
     obs = np.array([[50.0, 0.0, 2.0, 0.0, 0.0], [500.0, 0.0, 2.0, -1.0, 0.0]])
     enc, out, ev = colregs_step((), (0.0, 0.0), 0.0, 1.5, obs, 6.0, 1.0, 0.05, P, 0.0)
     assert enc == () and out.subgoal_xy is None and ev == []
+
+
+@pytest.mark.parametrize("rules, compliant, side", [(True, True, "port"), (False, False, "starboard")])
+def test_metrics_encounters_of_a_head_on(tmp_path, rules, compliant, side):
+    from pathlib import Path
+
+    import yaml
+
+    from groundstation.lockstep import simulate
+    from groundstation.metrics import compute_metrics
+    from groundstation.scenario import load_scenario
+    doc = yaml.safe_load((Path(__file__).parent.parent / "config" / "scenarios" / "colregs_head_on.yaml").read_text())
+    doc["params"] = {"colregs": {"enabled": rules}}
+    p = tmp_path / "h.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    (e,) = compute_metrics(simulate(load_scenario(p)))["encounters"]
+    assert set(e) == {"obstacle", "situation", "passed_side", "cpa_m", "compliant"}
+    assert (e["obstacle"], e["situation"], e["passed_side"], e["compliant"]) == (0, HEAD_ON, side, compliant)
+    assert e["cpa_m"] >= 1.0
