@@ -271,7 +271,10 @@ class GroundStation:
             assert self.mission_t0 is not None
             mt = now - self.mission_t0
             self._apply_schedule(mt)
+            version = self.gs.shape_version
             self.gs, _bc, _ann = gs_step(self.gs, self.cfg, dt)
+            if self.gs.shape_version != version:
+                self._next_announce = -math.inf     # the formation reshaped itself (formation.adapt)
             self._broadcast(now)
             if now >= self._next_checkpoint:
                 self._next_checkpoint = now + CHECKPOINT_PERIOD_S
