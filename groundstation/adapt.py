@@ -47,6 +47,8 @@ class AdaptSpec:
 
     shapes: tuple[str, ...] = ()
     scale_min: float | None = None
+    shape: str = ""          # the mission's declared shape and scale: what is restored ("" : as given)
+    scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,12 @@ def body_of(cfg: "GsConfig", shape: Shape, scale: float, end_on: bool) -> float:
 
 
 def configurations(cfg: "GsConfig", spec: AdaptSpec | None, shape: str, scale: float) -> tuple[Configuration, ...]:
-    """The allowed configurations, in preference order: the original first, then by body, largest first."""
+    """The allowed configurations, in preference order: the original first, then by body, largest first.
+
+    The original is the mission's declared (spec.shape, spec.scale) when set, else (shape, scale).
+    """
+    if spec is not None and spec.shape:
+        shape, scale = spec.shape, spec.scale
     disk = body_of(cfg, cfg.shapes[shape], scale, False)
     orig = Configuration(shape, scale, disk, f"{shape} at scale {scale:g}", disk)
     if spec is None:
@@ -102,8 +109,11 @@ def configurations(cfg: "GsConfig", spec: AdaptSpec | None, shape: str, scale: f
     return (orig, *rest)
 
 
-def adapt_init(configs: Sequence[Configuration], t_s: float = 0.0) -> AdaptState:
-    return AdaptState(configs[0], configs[0], t_s - 1e9)
+def adapt_init(configs: Sequence[Configuration], t_s: float = 0.0, shape: str | None = None,
+               scale: float | None = None) -> AdaptState:
+    """In force: the configuration of (shape, scale) when one matches (a resumed mission), else the original."""
+    active = next((c for c in configs if c.shape == shape and abs(c.scale - (scale or 0.0)) < 1e-9), configs[0])
+    return AdaptState(active, active, t_s - 1e9)
 
 
 def _ahead(xy: tuple[float, float], waypoints: Sequence[tuple[float, float]], length_m: float) -> list[tuple[float, float]]:

@@ -345,7 +345,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
         smin = scale_ok(ar.num("scale_min"), "formation.adapt.scale_min") if ar.has("scale_min") else None
         if smin is not None and smin > scale:
             raise ConfigError(source, "formation.adapt.scale_min", f"{smin} is above the formation's scale {scale}")
-        adapt = AdaptSpec(tuple(names), smin)
+        adapt = AdaptSpec(tuple(names), smin, shape_name, scale)
 
     vr = top.child("vessels", ("count", "start"))
     count = vr.integer("count", n_slots, 1, 500)

@@ -108,7 +108,7 @@ def gs_init(cfg: GsConfig, shape_name: str, scale: float, first_version: int = 0
         if cfg.adapt is not None:
             from groundstation.adapt import adapt_init, configurations
             configs = configurations(cfg, cfg.adapt, shape_name, scale)
-            adapt = adapt_init(configs)
+            adapt = adapt_init(configs, 0.0, shape_name, scale)
         goal = goal_init(cfg, cfg.path, shape, scale, route_bodies=tuple(c.body_m for c in configs) or None)
     identity = tuple(range(len(shape.slots)))
     v = first_version
@@ -125,7 +125,8 @@ def gs_resume(cfg: GsConfig, shape_name: str, scale: float, x_m: float, y_m: flo
     goal = st.goal
     if isinstance(cfg.path, GoalPath):
         from groundstation.goal_guidance import goal_init
-        goal = goal_init(cfg, cfg.path, cfg.shapes[shape_name], scale, (x_m, y_m), heading_rad)
+        goal = goal_init(cfg, cfg.path, cfg.shapes[shape_name], scale, (x_m, y_m), heading_rad,
+                         tuple(c.body_m for c in st.adapt_configs) or None)
     return replace(st, ref=ref, goal=goal)
 
 

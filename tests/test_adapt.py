@@ -115,3 +115,11 @@ def test_without_adapt_the_pentagon_goes_around_the_wall(tmp_path):
     m = compute_metrics(simulate(load_scenario(p)))
     assert not any("reshaped" in d for d in m["decisions"])
     assert m["time_to_goal_s"] is None or m["time_to_goal_s"] > 1.5 * 100.0 / 1.5
+
+
+def test_a_resumed_mission_keeps_the_declared_shape_as_the_original():
+    from groundstation.station import gs_resume
+    c = cfg(AdaptSpec(("column",), 0.6, "pentagon", 1.0))
+    st = gs_resume(c, "column", 1.0, 40.0, 0.0, 0.0, 0, 40.0)
+    assert st.adapt_configs[0].shape == "pentagon" and st.adapt.active.shape == "column"
+    assert note(st.adapt, st.adapt_configs).startswith("adapted: column")
