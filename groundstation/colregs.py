@@ -21,9 +21,10 @@ classified once, when first seen, and kept until it is over:
 - stand-on (rule 17): crossing from our port side, or overtaking us: keep
   course and speed; when the time to the closest approach falls below
   stand_on_act_s and it has not acted (the approach is still too close),
-  act, and not to port: for a crossing vessel, keep the course and slow to
-  stand_on_speed_m_s (a formation turns too slowly for a late starboard turn
-  not to run alongside it); for one overtaking us, alter to starboard.
+  act, and not to port: keep the course and slow to stand_on_speed_m_s when
+  that lets it pass by keep_m (a formation turns too slowly for a late
+  starboard turn not to run alongside a crossing vessel), else alter to
+  starboard (one closing on us, one overtaking us).
 
 An action (rule 8: early, large enough to be readily apparent, not a
 succession of small alterations) is one course alteration of at least
@@ -94,6 +95,7 @@ class Encounter:
     course_rad: float | None = None      # the altered course held, None while not acting
     t_act_s: float | None = None
     done: bool = False                   # resumed the course; kept (not classified again) until it is past
+    slow: bool = False                   # the action is a speed reduction on the course (stand-on)
 
 
 @dataclass(frozen=True)
@@ -205,6 +207,12 @@ def run_clear(situation: str, own_xy: tuple[float, float], run_v: tuple[float, f
     return side_ok(situation, own_xy, run_v, other_xy, other_v)
 
 
+def _slowing_works(own_xy: tuple[float, float], course_rad: float, other_xy: tuple[float, float],
+                   other_v: tuple[float, float], keep: float, p: ColregsParams) -> bool:
+    """Whether keeping the course at stand_on_speed_m_s lets the other pass by keep (it crosses, not closes)."""
+    return cpa(own_xy, _velocity(course_rad, p.stand_on_speed_m_s), other_xy, other_v).d_m >= keep
+
+
 @dataclass(frozen=True)
 class ColregsOutput:
     """What the navigator steers for: a subgoal override (or None) and the turn side to prefer."""
@@ -253,17 +261,17 @@ def colregs_step(encounters: tuple[Encounter, ...], own_xy: tuple[float, float],
             if clear:
                 kept.append(e)
                 continue
-            e = dataclasses.replace(e, done=False, course_rad=None)   # the run closes on it again: act again
+            e = dataclasses.replace(e, done=False, course_rad=None, slow=False)   # it closes again: act again
         elif e.course_rad is not None and clear:
             events.append(f"t={t_s:.1f} s: obstacle {k}: {e.situation}: the run is clear, resuming the course")
-            kept.append(dataclasses.replace(e, done=True, course_rad=None))
+            kept.append(dataclasses.replace(e, done=True, course_rad=None, slow=False))
             continue
         must_act = e.situation in (HEAD_ON, GIVE_WAY, OVERTAKING) or ap.t_s <= p.stand_on_act_s
         if e.course_rad is None and must_act and not clear:
-            if e.situation == STAND_ON:
-                # rule 17(c): not to port for a vessel on our port side; a starboard turn would run
-                # alongside it, so keep the course and slow down: it passes ahead
-                e = dataclasses.replace(e, course_rad=run_course_rad, t_act_s=t_s)
+            if e.situation == STAND_ON and _slowing_works(own_xy, run_course_rad, o_xy, o_v, keep, p):
+                # rule 17(c): not to port for a vessel on our port side; a late starboard turn of a
+                # slow-turning formation may run alongside it, so keep the course and slow: it passes ahead
+                e = dataclasses.replace(e, course_rad=run_course_rad, t_act_s=t_s, slow=True)
                 events.append(f"t={t_s:.1f} s: obstacle {k}: {e.situation}: it has not given way; course kept, "
                               f"speed reduced to {p.stand_on_speed_m_s:.1f} m/s")
             else:
@@ -281,6 +289,6 @@ def colregs_step(encounters: tuple[Encounter, ...], own_xy: tuple[float, float],
     assert c is not None
     goal = (own_xy[0] + _AHEAD_M * math.cos(c), own_xy[1] + _AHEAD_M * math.sin(c))
     side = 1 if wrap_pi(c - run_course_rad) >= 0.0 else -1
-    cap = p.stand_on_speed_m_s if e.situation == STAND_ON else None
+    cap = p.stand_on_speed_m_s if e.slow else None
     return (tuple(kept), ColregsOutput(goal, side, f"COLREGs: {e.situation} with obstacle {e.obstacle}", c, cap),
             events)

@@ -51,6 +51,7 @@ from groundstation.route import Route, plan_route, segment_clear
 logger = logging.getLogger(__name__)
 
 _EVENTS_KEPT = 200    # decisions kept in the navigator's state
+_KEEP_COURSE_RAD_S = 1e-3  # the DWA's turn-rate bound while standing on by slowing (the course is kept)
 _GOAL_CHANGE_M = 1e-6  # a goal moved by more than this is a new goal
 _CROSSING_COS = math.cos(math.radians(30.0))  # tracks within 30 deg of ours (or opposed) do not cross
 
@@ -341,7 +342,9 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
             plan_p = dataclasses.replace(p, reversal_penalty=colregs.turn_penalty)
             off = abs(math.remainder((rules.course_rad or 0.0) - state.yaw_rad, 2.0 * math.pi))
             if rules.speed_cap_m_s is not None:
-                plan_p = dataclasses.replace(plan_p, v_max_m_s=max(p.v_min_m_s + 0.05, rules.speed_cap_m_s))
+                # standing on by slowing: the course is kept
+                plan_p = dataclasses.replace(plan_p, v_max_m_s=max(p.v_min_m_s + 0.05, rules.speed_cap_m_s),
+                                             omega_max_rad_s=_KEEP_COURSE_RAD_S)
             elif off > math.radians(colregs.on_course_deg):
                 # slow enough that the outermost slot allows a readily apparent turn rate
                 v_turn = rim_speed_limit_m_s - colregs.turn_rate_rad_s * rim_radius_m

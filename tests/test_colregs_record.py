@@ -164,3 +164,18 @@ def test_the_judge_flags_the_planner_without_the_rules(tmp_path, name, flaw):
     rows = record(tmp_path, sc)
     situation, ok, why = judge(rows, 0, radii(sc)[0], goal(sc))
     assert not ok and flaw in why, (situation, why)
+
+
+@pytest.mark.parametrize("boat, expected", [
+    ({"x_m": 110, "y_m": -4, "radius_m": 2.0, "vx_m_s": -1.5, "vy_m_s": 0.0}, "head_on"),    # faster, to port
+    ({"x_m": 80, "y_m": 40, "radius_m": 2.0, "vx_m_s": -0.5, "vy_m_s": -0.8}, "give_way"),   # oblique, closing
+    ({"x_m": 80, "y_m": -40, "radius_m": 2.0, "vx_m_s": -0.5, "vy_m_s": 0.8}, "stand_on"),   # oblique, closing
+    ({"x_m": 55, "y_m": -55, "radius_m": 2.0, "vx_m_s": 0.0, "vy_m_s": 1.5}, "stand_on"),    # fast crossing
+])
+def test_variants_of_the_encounters_comply(tmp_path, boat, expected):
+    doc = yaml.safe_load((SC / "colregs_head_on.yaml").read_text())
+    doc["obstacles"] = [boat]
+    sc = tmp_path / "variant.yaml"
+    sc.write_text(yaml.safe_dump(doc))
+    situation, ok, why = judge(record(tmp_path, sc), 0, boat["radius_m"], goal(sc))
+    assert situation == expected and ok, (situation, why)
