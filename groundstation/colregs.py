@@ -26,6 +26,10 @@ classified once, when first seen, and kept until it is over:
   starboard turn not to run alongside a crossing vessel), else alter to
   starboard (one closing on us, one overtaking us).
 
+At rest on its goal, the formation steps aside (rule 17(b)) for a vessel
+that would run into it (aside_point), holds that point until it has gone
+by (still_coming), then returns.
+
 An action (rule 8: early, large enough to be readily apparent, not a
 succession of small alterations) is one course alteration of at least
 min_alteration_deg, the smallest in steps of alteration_step_deg that gives
@@ -292,3 +296,56 @@ def colregs_step(encounters: tuple[Encounter, ...], own_xy: tuple[float, float],
     cap = p.stand_on_speed_m_s if e.slow else None
     return (tuple(kept), ColregsOutput(goal, side, f"COLREGs: {e.situation} with obstacle {e.obstacle}", c, cap),
             events)
+
+
+def _coming(own_xy: tuple[float, float], obstacles: np.ndarray, body_radius_m: float, inflation_m: float,
+            static_speed_m_s: float, p: ColregsParams) -> list[tuple[float, int, float, float, float, float, float]]:
+    """Moving vessels whose track passes within keep_m of us and that have not yet passed us.
+
+    Rows (t_cpa_s, index, keep_m, ux, uy, off_x, off_y): its unit velocity and our offset from its track.
+    """
+    out = []
+    for k, (ox, oy, r, vx, vy) in enumerate(obstacles.tolist()):
+        sp = math.hypot(vx, vy)
+        if sp <= static_speed_m_s:
+            continue
+        keep = keep_m(r, body_radius_m, inflation_m, p)
+        ux, uy = vx / sp, vy / sp
+        rx, ry = own_xy[0] - ox, own_xy[1] - oy
+        along = rx * ux + ry * uy            # > 0: we are ahead of it on its track
+        px, py = rx - along * ux, ry - along * uy
+        if along > 0.0 and math.hypot(px, py) < keep:
+            out.append((along / sp, k, keep, ux, uy, px, py))
+    return out
+
+
+def aside_point(own_xy: tuple[float, float], heading_rad: float, obstacles: np.ndarray, body_radius_m: float,
+                inflation_m: float, static_speed_m_s: float, p: ColregsParams
+                ) -> tuple[tuple[float, float] | None, str]:
+    """A formation at rest (at its goal) that a moving vessel will not keep clear of: where to step aside.
+
+    Rule 17(b): the stand-on vessel acts when the give-way alone cannot avoid
+    collision.  A vessel whose track passes within keep_m of us and that
+    reaches us within stand_on_act_s makes the subgoal a point keep_m plus
+    the pass margin off its track on our side of it (to starboard of its
+    course when on it), as far again along its track in the direction we
+    face (a formation turns slowly).  The caller holds that point until
+    still_coming() is false, then returns to the goal.  None when none threatens.
+    """
+    coming = [c for c in _coming(own_xy, obstacles, body_radius_m, inflation_m, static_speed_m_s, p)
+              if c[0] <= p.stand_on_act_s]
+    if not coming:
+        return None, ""
+    t, k, keep, ux, uy, px, py = min(coming)
+    off = math.hypot(px, py)
+    nx, ny = (px / off, py / off) if off > 1e-6 else (-uy, ux)
+    need = keep + p.pass_margin_m - off
+    ahead = need if (math.cos(heading_rad) * ux + math.sin(heading_rad) * uy) >= 0.0 else -need
+    goal = (own_xy[0] + nx * need + ux * ahead, own_xy[1] + ny * need + uy * ahead)
+    return goal, f"COLREGs: at rest, stepping aside for obstacle {k} (it does not keep clear)"
+
+
+def still_coming(own_xy: tuple[float, float], obstacles: np.ndarray, body_radius_m: float, inflation_m: float,
+                 static_speed_m_s: float, p: ColregsParams) -> bool:
+    """Whether some moving vessel has yet to pass us within keep_m (hold the point aside)."""
+    return bool(_coming(own_xy, obstacles, body_radius_m, inflation_m, static_speed_m_s, p))

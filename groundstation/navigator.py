@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from groundstation.colregs import ColregsParams, Encounter, colregs_step
+from groundstation.colregs import ColregsParams, Encounter, aside_point, colregs_step, still_coming
 from groundstation.dwa import DwaParams, DwaResult, DwaState, check_inputs, dwa_plan, point_clearance
 from groundstation.route import Route, plan_route, segment_clear
 
@@ -75,6 +75,7 @@ class NavState:
     reversals: int           # changes of turn side (diagnostics)
     route_body_m: float = math.nan           # the body the route was planned for (m)
     encounters: tuple[Encounter, ...] = ()   # COLREGs encounters in progress
+    aside_xy: tuple[float, float] | None = None  # at the goal: the point held while a vessel goes by
     events: tuple[tuple[float, str], ...] = ()  # decisions (t_s, text), the last _EVENTS_KEPT
 
 
@@ -256,11 +257,27 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
     if math.hypot(goal[0] - nav.goal_xy[0], goal[1] - nav.goal_xy[1]) > _GOAL_CHANGE_M:
         nav = dataclasses.replace(nav_init(state, goal, obs, body_radius_m, p, route_bodies, route_penalty_m),
                                   events=nav.events)
+    xy = (state.x_m, state.y_m)
+    d_goal = math.hypot(goal[0] - xy[0], goal[1] - xy[1])
+    if colregs is not None and colregs.enabled:
+        aside, why = nav.aside_xy, nav.reason
+        if aside is None and (nav.status == "reached" or d_goal <= p.goal_tolerance_m):
+            aside, why = aside_point(xy, state.yaw_rad, obs, body_radius_m, p.inflation_m, p.static_speed_m_s, colregs)
+            if aside is not None:
+                logger.info("navigator: t=%.1f s: %s", t_s, why)
+                nav = dataclasses.replace(nav, events=(nav.events + ((t_s, f"t={t_s:.1f} s: {why}"),))[-_EVENTS_KEPT:])
+        elif aside is not None and not still_coming(xy, obs, body_radius_m, p.inflation_m, p.static_speed_m_s,
+                                                    colregs):
+            aside = None                     # it has gone by: back to the goal
+            nav = dataclasses.replace(nav, aside_xy=None, reason="", best_t_s=math.nan)
+        if aside is not None:
+            # at the goal, a vessel would run into the formation: hold a point aside (status moving)
+            nav = dataclasses.replace(nav, status="moving", reason=why, aside_xy=aside, best_t_s=math.nan)
+            res = dwa_plan(state, aside, obs, body_radius_m, rim_radius_m, rim_speed_limit_m_s, p, 0)
+            return nav, NavOutput(res.speed_m_s, res.yaw_rate_rad_s, "moving", why, aside, res)
     if nav.status in ("unreachable", "reached"):
         return nav, _stop(nav, state, obs, body_radius_m, p)
 
-    xy = (state.x_m, state.y_m)
-    d_goal = math.hypot(goal[0] - xy[0], goal[1] - xy[1])
     if d_goal <= p.goal_tolerance_m:
         nav = dataclasses.replace(nav, status="reached", reason="")
         return nav, _stop(nav, state, obs, body_radius_m, p)
@@ -374,5 +391,5 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
         reason = "no admissible command: safest stop"
 
     nav = NavState(goal, route, idx, last_sign, changed_t, best_m, best_t, "moving", "",
-                   replans, stuck_count, record, reversals, route_body, encounters, events)
+                   replans, stuck_count, record, reversals, route_body, encounters=encounters, events=events)
     return nav, NavOutput(res.speed_m_s, res.yaw_rate_rad_s, status, reason, subgoal, res)

@@ -79,3 +79,19 @@ def test_metrics_encounters_of_a_head_on(tmp_path, rules, compliant, side):
     assert set(e) == {"obstacle", "situation", "passed_side", "cpa_m", "compliant"}
     assert (e["obstacle"], e["situation"], e["passed_side"], e["compliant"]) == (0, HEAD_ON, side, compliant)
     assert e["cpa_m"] >= 1.0
+
+
+def test_at_rest_a_vessel_from_astern_makes_the_formation_step_aside_until_it_has_passed():
+    from groundstation.colregs import aside_point, still_coming
+    # the formation at rest at the origin facing north; a boat 12 m astern on our track at 0.8 m/s
+    obs = np.array([[-12.0, 0.5, 2.0, 0.8, 0.0]])
+    pt, why = aside_point((0.0, 0.0), 0.0, obs, 6.0, 1.0, 0.05, P)
+    keep = 2.0 + 6.0 + 1.0 + P.pass_margin_m
+    assert pt is not None and "stepping aside" in why
+    assert pt[1] == pytest.approx(-(keep + P.pass_margin_m - 0.5), abs=1e-9)     # off its track, on our side
+    assert pt[0] > 0.0                                                             # and ahead, as we face
+    assert still_coming((0.0, 0.0), obs, 6.0, 1.0, 0.05, P)
+    assert not still_coming((0.0, 0.0), np.array([[5.0, 0.5, 2.0, 0.8, 0.0]]), 6.0, 1.0, 0.05, P)   # gone by
+    # far astern (beyond stand_on_act_s) or passing wide: nothing yet
+    assert aside_point((0.0, 0.0), 0.0, np.array([[-40.0, 0.5, 2.0, 0.8, 0.0]]), 6.0, 1.0, 0.05, P)[0] is None
+    assert aside_point((0.0, 0.0), 0.0, np.array([[-12.0, 15.0, 2.0, 0.8, 0.0]]), 6.0, 1.0, 0.05, P)[0] is None

@@ -171,6 +171,7 @@ def test_the_judge_flags_the_planner_without_the_rules(tmp_path, name, flaw):
     ({"x_m": 80, "y_m": 40, "radius_m": 2.0, "vx_m_s": -0.5, "vy_m_s": -0.8}, "give_way"),   # oblique, closing
     ({"x_m": 80, "y_m": -40, "radius_m": 2.0, "vx_m_s": -0.5, "vy_m_s": 0.8}, "stand_on"),   # oblique, closing
     ({"x_m": 55, "y_m": -55, "radius_m": 2.0, "vx_m_s": 0.0, "vy_m_s": 1.5}, "stand_on"),    # fast crossing
+    ({"x_m": 20, "y_m": -1, "radius_m": 2.0, "vx_m_s": 0.8, "vy_m_s": 0.0}, "overtaking"),  # then it reaches the goal
 ])
 def test_variants_of_the_encounters_comply(tmp_path, boat, expected):
     doc = yaml.safe_load((SC / "colregs_head_on.yaml").read_text())
