@@ -27,9 +27,11 @@ sooner than adapt_hold_s after the last change.  While a shape change settles
 """
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -71,7 +73,7 @@ class AdaptState:
     changed_t_s: float
 
 
-def body_of(cfg: "GsConfig", shape: Shape, scale: float, end_on: bool) -> float:
+def body_of(cfg: GsConfig, shape: Shape, scale: float, end_on: bool) -> float:
     """Body radius (m): the farthest slot, or (end_on) the farthest to either side; plus hull and margin."""
     if end_on:
         extent = max(abs(y) for _, y in shape.slots) * scale
@@ -80,7 +82,7 @@ def body_of(cfg: "GsConfig", shape: Shape, scale: float, end_on: bool) -> float:
     return extent + cfg.limits.hull_radius_m + cfg.formation.body_margin_m
 
 
-def configurations(cfg: "GsConfig", spec: AdaptSpec | None, shape: str, scale: float) -> tuple[Configuration, ...]:
+def configurations(cfg: GsConfig, spec: AdaptSpec | None, shape: str, scale: float) -> tuple[Configuration, ...]:
     """The allowed configurations, in preference order: the original first, then by body, largest first.
 
     The original is the mission's declared (spec.shape, spec.scale) when set, else (shape, scale).
@@ -142,7 +144,7 @@ def fits(body_m: float, polyline: Sequence[tuple[float, float]], static: np.ndar
     here = np.hypot(centres[:, 0] - polyline[0][0], centres[:, 1] - polyline[0][1])
     if np.any(here < radii):
         return False
-    for p, q in zip(polyline[:-1], polyline[1:]):
+    for p, q in itertools.pairwise(polyline):
         if not segments_clear(np.asarray(p, dtype=float), np.asarray([q], dtype=float), centres, radii)[0]:
             return False
     return True

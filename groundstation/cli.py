@@ -207,7 +207,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from groundstation.plots import plot_run
         for p in plot_run(last_record, Path(args.plot), prefix=f"{sc.name}_"):
             print(f"  wrote {p}")
-    if args.record:
+    if args.record and last_record is not None:
         from groundstation.record_csv import write_record
         rows = write_record(last_record, args.record, args.record_rate)
         print(f"  recorded {rows} rows (seed {last_record.seed}) to {args.record}")

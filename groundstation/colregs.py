@@ -288,9 +288,8 @@ def colregs_step(encounters: tuple[Encounter, ...], own_xy: tuple[float, float],
     if not acting:
         return tuple(kept), ColregsOutput(None, 0, ""), events
     # the earliest action rules (one alteration at a time)
-    e = min(acting, key=lambda x: (x.t_act_s, x.obstacle))
-    c = e.course_rad
-    assert c is not None
+    e = min(acting, key=lambda x: (x.t_act_s if x.t_act_s is not None else t_s, x.obstacle))
+    c = e.course_rad if e.course_rad is not None else run_course_rad
     goal = (own_xy[0] + _AHEAD_M * math.cos(c), own_xy[1] + _AHEAD_M * math.sin(c))
     side = 1 if wrap_pi(c - run_course_rad) >= 0.0 else -1
     cap = p.stand_on_speed_m_s if e.slow else None
@@ -336,7 +335,7 @@ def aside_point(own_xy: tuple[float, float], heading_rad: float, obstacles: np.n
               if c[0] <= p.stand_on_act_s]
     if not coming:
         return None, ""
-    t, k, keep, ux, uy, px, py = min(coming)
+    _, k, keep, ux, uy, px, py = min(coming)
     off = math.hypot(px, py)
     nx, ny = (px / off, py / off) if off > 1e-6 else (-uy, ux)
     need = keep + p.pass_margin_m - off

@@ -28,7 +28,16 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.colregs import GIVE_WAY, HEAD_ON, OVERTAKEN, STAND_ON, SITUATIONS, classify, cpa, keep_m
+from groundstation.colregs import (
+    GIVE_WAY,
+    HEAD_ON,
+    OVERTAKEN,
+    SITUATIONS,
+    STAND_ON,
+    classify,
+    cpa,
+    keep_m,
+)
 
 MIN_CLEARANCE_M = 1.0
 ALTERATION_DEG = 10.0      # a heading change beyond this from the heading when first classified is an alteration

@@ -102,7 +102,8 @@ def gs_init(cfg: GsConfig, shape_name: str, scale: float, first_version: int = 0
     check_shape(shape, cfg.leader.r0_m)
     _check_scale(cfg, scale)
     goal = None
-    adapt, configs = None, ()
+    adapt: Any = None
+    configs: tuple[Any, ...] = ()
     if isinstance(cfg.path, GoalPath):
         from groundstation.goal_guidance import goal_init
         if cfg.adapt is not None:

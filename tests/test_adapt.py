@@ -7,14 +7,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.adapt import AdaptSpec, adapt_decide, adapt_init, configurations, fits, note
+from groundstation.adapt import (
+    AdaptSpec,
+    adapt_decide,
+    adapt_init,
+    configurations,
+    fits,
+    note,
+)
+from groundstation.dwa import DwaParams, DwaState
 from groundstation.lockstep import simulate
 from groundstation.metrics import compute_metrics
 from groundstation.navigator import nav_init
-from groundstation.dwa import DwaParams, DwaState
+from groundstation.reference import GoalPath
 from groundstation.scenario import load_scenario
 from groundstation.station import GsConfig
-from groundstation.reference import GoalPath
 from usv_common.virtual_structure import Shape
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
@@ -22,7 +29,10 @@ PENTAGON = Shape("pentagon", tuple((6.0 * math.cos(a), 6.0 * math.sin(a)) for a 
 COLUMN = Shape("column", ((10.0, 0.0), (5.0, 0.0), (0.0, 0.0), (-5.0, 0.0), (-10.0, 0.0)))
 
 
-def cfg(spec=AdaptSpec(("column",), 0.6)) -> GsConfig:
+_SPEC = AdaptSpec(("column",), 0.6)
+
+
+def cfg(spec: AdaptSpec | None = _SPEC) -> GsConfig:
     return GsConfig({"pentagon": PENTAGON, "column": COLUMN}, GoalPath((0.0, 0.0), 0.0, (100.0, 0.0)),
                     dwa=DwaParams(), adapt=spec)
 

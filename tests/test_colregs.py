@@ -4,8 +4,19 @@ import math
 import numpy as np
 import pytest
 
-from groundstation.colregs import (GIVE_WAY, HEAD_ON, OVERTAKEN, OVERTAKING, STAND_ON, ColregsParams,
-                                   choose_alteration, classify, colregs_step, cpa, passes_astern)
+from groundstation.colregs import (
+    GIVE_WAY,
+    HEAD_ON,
+    OVERTAKEN,
+    OVERTAKING,
+    STAND_ON,
+    ColregsParams,
+    choose_alteration,
+    classify,
+    colregs_step,
+    cpa,
+    passes_astern,
+)
 
 P = ColregsParams()
 

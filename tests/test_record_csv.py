@@ -11,7 +11,13 @@ import pytest
 from groundstation.cli import main
 from groundstation.lockstep import simulate
 from groundstation.metrics import compute_metrics
-from groundstation.record_csv import COLUMNS, KINDS, RecordError, read_record, record_ticks
+from groundstation.record_csv import (
+    COLUMNS,
+    KINDS,
+    RecordError,
+    read_record,
+    record_ticks,
+)
 from groundstation.scenario import load_scenario
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
@@ -36,7 +42,7 @@ def test_a_bad_rate_is_refused(crossing, bad):
 
 
 def test_the_csv_has_the_columns_kinds_and_values(crossing, tmp_path):
-    sc, rec = crossing
+    _, rec = crossing
     out = tmp_path / "r.csv"
     assert main(["simulate", str(SC / "crossing_vessel.yaml"), "--record", str(out), "--record-rate", "1", "-q"]) == 0
     with open(out, newline="") as fh:
@@ -52,7 +58,7 @@ def test_the_csv_has_the_columns_kinds_and_values(crossing, tmp_path):
     assert (float(ob[3]), float(ob[4]), float(ob[6])) == pytest.approx((40.0, 20.0, 1.0))
     assert next(r for r in at_10 if r[1] == "reference")[2] == "0"
     hull0 = next(r for r in at_10 if r[1] == "hull" and r[2] == "0")
-    k = int(round(10.0 / (rec.t_s[1] - rec.t_s[0])))
+    k = round(10.0 / (rec.t_s[1] - rec.t_s[0]))
     np.testing.assert_allclose([float(hull0[3]), float(hull0[4])], rec.hull_xy[k, 0], atol=1e-4)
     assert -math.pi <= float(hull0[5]) <= math.pi
 
