@@ -521,7 +521,8 @@ def cmd_status(args: argparse.Namespace) -> int:
         rows = status_rows(st)
         mission = st.get("mission", {})
         if args.json:
-            print(json.dumps({"ground_station": gs["name"], "mission": mission, "vessels": rows}, default=str))
+            print(json.dumps({"ground_station": gs["name"], "answer": reply.text, "mission": mission, "vessels": rows},
+                             default=str))
         else:
             gd = mission.get("goal_distance_m")
             print(f"{gs['name']}: {reply.text}; t = {mission.get('time_s', 0.0):.1f} s; shape "
