@@ -59,6 +59,22 @@ class RunRecord:
     wall_time_s: float
     errors: list               # refusals from the schedule (text)
     fix_xy: np.ndarray | None = None   # (T, N, 2) the position each node was given (receiver error included)
+    # for the --record time series (None in records rebuilt from a tlog)
+    hull_speed: np.ndarray | None = None     # (T, N) m/s
+    leader_vel: np.ndarray | None = None     # (T, N, 2) m/s, north and east
+    ref_yaw: np.ndarray | None = None        # (T,) rad, clockwise from north
+    ref_speed: np.ndarray | None = None      # (T,) m/s
+    gs_every: int = 1                        # node ticks per ground-station tick
+    decisions: list | None = None            # the ground station's planner decisions [(t_s, text)]
+
+
+def decisions_of(gs: object) -> list:
+    """The ground station's planner decisions [(t_s, text)]: the navigator's and the formation's, in time order."""
+    out = list(getattr(gs, "decisions", ()))
+    goal = getattr(gs, "goal", None)
+    if goal is not None:
+        out += list(goal.nav.events)
+    return sorted(out, key=lambda e: e[0])
 
 
 def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
@@ -110,6 +126,10 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     rec_t = np.zeros(T)
     hull_xy = np.zeros((T, n, 2))
     hull_yaw = np.zeros((T, n))
+    hull_speed = np.zeros((T, n))
+    leader_vel = np.zeros((T, n, 2))
+    ref_yaw = np.zeros(T)
+    ref_speed = np.zeros(T)
     leader_xy = np.zeros((T, n, 2))
     slot_xy = np.zeros((T, n, 2))
     ref_xy = np.zeros((T, 2))
@@ -175,8 +195,10 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
             act[k, i] = out.active
             hull_xy[k, i] = (h.x_m, h.y_m)
             hull_yaw[k, i] = h.yaw_rad
+            hull_speed[k, i] = h.speed_m_s
             sm = out.state_msg
             leader_xy[k, i] = (sm.leader_x_m, sm.leader_y_m)
+            leader_vel[k, i] = (sm.leader_vx_m_s, sm.leader_vy_m_s)
             slot_xy[k, i] = (sm.target_x_m, sm.target_y_m) if out.active else (math.nan, math.nan)
             hulls[i] = plant.step(h, hullsim.HullCommand(c.speed_m_s, c.yaw_rate_rad_s), hp, dt, cur)
             if publish:
@@ -195,6 +217,8 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
         frame = advance_frame(bcast.frame, t - box0.broadcast_rx_s)
         rec_t[k] = t
         ref_xy[k] = (frame.x_m, frame.y_m)
+        ref_yaw[k] = frame.heading_rad
+        ref_speed[k] = math.hypot(frame.vx_m_s, frame.vy_m_s)
         scale[k] = frame.scale
         version[k] = bcast.shape_version
     wall = time.perf_counter() - wall0
@@ -202,4 +226,6 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
         changes.append((ramp_start, steps * dt))
     return RunRecord(sc, seed, rec_t, hull_xy, hull_yaw, leader_xy, slot_xy, ref_xy, scale, version,
                      dict(gs.formations), cmd_rec, sat, act, changes, gs.ref.path_length_m,
-                     gs.status, gs.reason, gs.reached_time_s, wall, errors, fix_xy)
+                     gs.status, gs.reason, gs.reached_time_s, wall, errors, fix_xy=fix_xy,
+                     hull_speed=hull_speed, leader_vel=leader_vel, ref_yaw=ref_yaw, ref_speed=ref_speed,
+                     gs_every=gs_every, decisions=decisions_of(gs))

@@ -298,7 +298,10 @@ class GroundStation:
             assert self.mission_t0 is not None
             mt = now - self.mission_t0
             self._apply_schedule(mt)
+            version = self.gs.shape_version
             self.gs, _bc, _ann = gs_step(self.gs, self.cfg, dt)
+            if self.gs.shape_version != version:
+                self._next_announce = -math.inf     # the formation reshaped itself (formation.adapt)
             self._broadcast(now)
             if now >= self._next_checkpoint:
                 self._next_checkpoint = now + CHECKPOINT_PERIOD_S
@@ -355,7 +358,9 @@ class GroundStation:
         ok, answer = True, ""
         try:
             if c == CMD_STATUS:
-                answer = f"{self.phase}, mission {self.gs.mission.name.lower()}"
+                from groundstation.adapt import note
+                adapted = note(self.gs.adapt, self.gs.adapt_configs)
+                answer = f"{self.phase}, mission {self.gs.mission.name.lower()}" + (f"; {adapted}" if adapted else "")
                 rej = {k: n for k, n in self.link_rejections().items() if n}
                 if rej:   # what the ports refused, for `usv-gs status`
                     answer += ", rejected " + " ".join(f"{k} {n}" for k, n in rej.items())

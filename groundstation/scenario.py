@@ -16,6 +16,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from groundstation.adapt import AdaptSpec
+from groundstation.colregs import ColregsParams
 from groundstation.dwa import DwaParams
 from groundstation.reference import CirclePath, GoalPath, LinePath, Path, ReferenceParams, WaypointPath
 from groundstation.station import FormationParams, GsConfig
@@ -44,6 +46,7 @@ MAX_OBSTACLES = 1000
 PAPER_OVERRIDES: Mapping[str, Mapping[str, Any]] = {
     **ONBOARD_PAPER_OVERRIDES,
     "formation": {"assignment": "fixed"},
+    "colregs": {"enabled": False},
 }
 
 PARAM_GROUPS: Mapping[str, type] = {
@@ -51,6 +54,7 @@ PARAM_GROUPS: Mapping[str, type] = {
     "reference": ReferenceParams,
     "formation": FormationParams,
     "dwa": DwaParams,
+    "colregs": ColregsParams,
     "hull": HullParams,
 }
 
@@ -98,6 +102,7 @@ class Params:
     reference: ReferenceParams = field(default_factory=ReferenceParams)
     formation: FormationParams = field(default_factory=FormationParams)
     dwa: DwaParams = field(default_factory=DwaParams)
+    colregs: ColregsParams = field(default_factory=ColregsParams)
     hull: HullParams = field(default_factory=HullParams)
 
 
@@ -125,11 +130,12 @@ class Scenario:
     origin: Origin = Origin(*DEFAULT_ORIGIN)
     compare: CompareSpec | None = None
     geofence: tuple[tuple[float, float], ...] | None = None
+    adapt: AdaptSpec | None = None
 
     def gs_config(self) -> GsConfig:
         p = self.params
         return GsConfig(self.shapes, self.path, p.reference, p.formation, p.leader, p.vessel,
-                        self.obstacles, p.dwa)
+                        self.obstacles, p.dwa, p.colregs, self.adapt)
 
     def node_config(self, slot: int) -> NodeConfig:
         p = self.params
@@ -300,7 +306,7 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     raw_params = top.raw("params", {}) or {}
     params = build_params(raw_params, setting, source)
 
-    fr = top.child("formation", ("shapes", "shape", "scale"))
+    fr = top.child("formation", ("shapes", "shape", "scale", "adapt"))
     shapes_raw = fr.raw("shapes")
     if not isinstance(shapes_raw, Mapping) or not shapes_raw:
         raise ConfigError(source, "formation.shapes", "expected a mapping of shape name -> list of [x, y] slots")
@@ -336,6 +342,19 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
         return value
 
     scale = scale_ok(fr.num("scale", 1.0), "formation.scale")
+    adapt = None
+    if fr.has("adapt"):
+        ar = fr.child("adapt", ("shapes", "scale_min"))
+        names = ar.raw("shapes", []) or []
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise ConfigError(source, "formation.adapt.shapes", f"expected a list of shape names, got {names!r}")
+        for i, n in enumerate(names):
+            if n not in shapes:
+                raise ConfigError(source, f"formation.adapt.shapes[{i}]", f"unknown shape {n!r} (known: {', '.join(shapes)})")
+        smin = scale_ok(ar.num("scale_min"), "formation.adapt.scale_min") if ar.has("scale_min") else None
+        if smin is not None and smin > scale:
+            raise ConfigError(source, "formation.adapt.scale_min", f"{smin} is above the formation's scale {scale}")
+        adapt = AdaptSpec(tuple(names), smin, shape_name, scale)
 
     vr = top.child("vessels", ("count", "start"))
     count = vr.integer("count", n_slots, 1, MAX_VESSELS)   # system ids 1..MAX_VESSELS, below the GS's
@@ -424,7 +443,8 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
                     duration_s=top.num("duration_s", lo=0.1, hi=1e6), seed=top.integer("seed", 0, 0, 2**32 - 1),
                     shapes=shapes, shape=shape_name, scale=scale, vessels=count, poses=poses,
                     random_start=random_start, path=path, schedule=tuple(schedule), obstacles=obstacles,
-                    params=params, raw_params=raw_params, origin=origin, compare=compare, geofence=geofence)
+                    params=params, raw_params=raw_params, origin=origin, compare=compare, geofence=geofence,
+                    adapt=adapt)
 
 
 def load_scenario(path: str | FsPath, setting: str | None = None) -> Scenario:
