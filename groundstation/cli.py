@@ -210,11 +210,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     result = runs[0] if len(runs) == 1 else aggregate(runs)
     for line in summary_lines(result):
         print(line)
-    if args.plot:
+    # the figures and the time series are of the last seed, run again here (the sweep kept only metrics)
+    last_record = simulate(sc, seeds[-1]) if (args.plot or args.record) else None
+    if args.plot and last_record is not None:
         from pathlib import Path
 
         from groundstation.plots import plot_run
-        for p in plot_run(simulate(sc, seeds[-1]), Path(args.plot), prefix=f"{sc.name}_"):
+        for p in plot_run(last_record, Path(args.plot), prefix=f"{sc.name}_"):
             print(f"  wrote {p}")
     if args.record and last_record is not None:
         from groundstation.record_csv import write_record

@@ -184,4 +184,5 @@ def read_record(path: str | Path, sc: Scenario) -> RunRecord:
     length = float(np.nansum(np.hypot(np.diff(ref[:, 1]), np.diff(ref[:, 2])))) if T > 1 else 0.0
     return RunRecord(sc, sc.seed, t, hull[:, :, 1:3], hull[:, :, 3], leader[:, :, 1:3], struct[:, :, 1:3],
                      ref[:, 1:3], np.ones(T), version, formations, zeros, np.zeros((T, n), dtype=bool), active, [],
-                     length, "recorded", "", None, 0.0, [], hull[:, :, 4], None, ref[:, 3], ref[:, 4], 1, [])
+                     length, "recorded", "", None, 0.0, [], fix_xy=None, hull_speed=hull[:, :, 4], leader_vel=None,
+                     ref_yaw=ref[:, 3], ref_speed=ref[:, 4], gs_every=1, decisions=[])
