@@ -38,6 +38,16 @@ def _parse_seeds(text: str) -> list[int]:
     return list(range(lo, hi + 1))
 
 
+def _positive_hz(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in Hz, got {text!r}") from None
+    if not (math.isfinite(v) and 0.0 < v <= 1000.0):
+        raise argparse.ArgumentTypeError(f"rate must be in (0, 1000] Hz, got {text!r}")
+    return v
+
+
 def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Worst case over a sweep at top level, per-seed rows under `runs`."""
     out: dict[str, Any] = {"scenario": runs[0]["scenario"], "setting": runs[0]["setting"],
@@ -107,6 +117,10 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
             lines.append("  final distances    " + ", ".join(f"{k}: {v:.2f} m" for k, v in m["final_distances_m"].items()))
         for e in m.get("schedule_refusals", []):
             lines.append(f"  refused: {e}")
+        for e in m.get("encounters", []):
+            lines.append(f"  encounter          obstacle {e['obstacle']}: {e['situation']}, passed on the "
+                         f"{e['passed_side']} side, closest {e['cpa_m']:.2f} m, "
+                         f"{'compliant' if e['compliant'] else 'NOT compliant'}")
     elif m.get("settle_times_s_max") is not None:
         lines.append(f"  settle after changes (worst) {_fmt(m['settle_times_s_max'], 's', 1)}")
     lines.append(f"  saturated commands {_fmt(m['commands_saturated_fraction'] * 100.0, '%', 1)}")
@@ -196,12 +210,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     result = runs[0] if len(runs) == 1 else aggregate(runs)
     for line in summary_lines(result):
         print(line)
-    if args.plot:
+    # the figures and the time series are of the last seed, run again here (the sweep kept only metrics)
+    last_record = simulate(sc, seeds[-1]) if (args.plot or args.record) else None
+    if args.plot and last_record is not None:
         from pathlib import Path
 
         from groundstation.plots import plot_run
-        for p in plot_run(simulate(sc, seeds[-1]), Path(args.plot), prefix=f"{sc.name}_"):
+        for p in plot_run(last_record, Path(args.plot), prefix=f"{sc.name}_"):
             print(f"  wrote {p}")
+    if args.record and last_record is not None:
+        from groundstation.record_csv import write_record
+        rows = write_record(last_record, args.record, args.record_rate)
+        print(f"  recorded {rows} rows (seed {last_record.seed}) to {args.record}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=2)
@@ -623,7 +643,8 @@ def cmd_status(args: argparse.Namespace) -> int:
         rows = status_rows(st)
         mission = st.get("mission", {})
         if args.json:
-            print(json.dumps({"ground_station": gs["name"], "mission": mission, "vessels": rows}, default=str))
+            print(json.dumps({"ground_station": gs["name"], "answer": reply.text, "mission": mission, "vessels": rows},
+                             default=str))
         else:
             gd = mission.get("goal_distance_m")
             print(f"{gs['name']}: {reply.text}; t = {mission.get('time_s', 0.0):.1f} s; shape "
@@ -715,6 +736,11 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", metavar="FILE", default=None, help="write the metrics as JSON to FILE")
     p.add_argument("--plot", metavar="DIR", default=None,
                    help="write the run's figures (PNG) into DIR (needs the plot extra: matplotlib)")
+    p.add_argument("--record", metavar="FILE.csv", default=None,
+                   help="write the run's time series (t_s,kind,id,x_m,y_m,yaw_rad,speed_m_s) to FILE.csv "
+                        "(with --seeds: the last seed)")
+    p.add_argument("--record-rate", metavar="HZ", type=_positive_hz, default=None,
+                   help="rows at this rate instead of every ground-station tick")
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -725,7 +751,18 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from groundstation.scenario import load_scenario
 
     run = Path(args.run)
-    if run.suffix == ".tlog" or run.is_dir():
+    if run.suffix == ".csv":
+        from groundstation.record_csv import RecordError, read_record
+        if args.scenario is None:
+            print("usv-gs plot: a --record CSV needs --scenario (the scenario it was recorded from)", file=sys.stderr)
+            return EXIT_USAGE
+        sc = load_scenario(args.scenario, args.setting)
+        try:
+            rec = read_record(run, sc)
+        except (OSError, RecordError) as exc:
+            print(f"usv-gs plot: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+    elif run.suffix == ".tlog" or run.is_dir():
         got = _recorded(run / "mission.tlog" if run.is_dir() else run, args.scenario, args.setting, "plot")
         if isinstance(got, int):
             return got
@@ -739,9 +776,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _plot_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", help="a run folder or its mission.tlog (SITL), or a scenario YAML (lockstep run)")
+    p.add_argument("run", help="a run folder or its mission.tlog (SITL), a --record CSV (with --scenario), "
+                               "or a scenario YAML (lockstep run)")
     p.add_argument("--out", required=True, help="folder for the PNG figures")
-    p.add_argument("--scenario", default=None, help="the mission file of a tlog (default: scenario.yaml beside it)")
+    p.add_argument("--scenario", default=None, help="the mission file of a tlog (default: scenario.yaml beside it) "
+                                                    "or of a CSV (required)")
     p.add_argument("--setting", choices=("default", "paper"), default=None, help="the setting to run or that was run")
     p.add_argument("--seed", type=int, default=None, help="seed of a lockstep run (default: the file's)")
 
