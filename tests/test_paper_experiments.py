@@ -65,11 +65,9 @@ def test_single_vessel_tracking(name, bar):
 
 @pytest.mark.slow
 def test_hull_safety_over_100_random_starts():
-    sc = load_scenario(SC / "three_line.yaml")
-    worst = np.inf
-    for seed in range(100):
-        m = compute_metrics(simulate(sc, seed))
-        worst = min(worst, m["min_separation_m"])
+    from groundstation.sweep import Job, run_jobs
+    for m in run_jobs([Job(str(SC / "three_line.yaml"), seed) for seed in range(100)]):
+        seed = m["seed"]
         assert m["min_separation_m"] >= 2.5, f"seed {seed}: {m['min_separation_m']:.2f} m"
         assert m["time_to_form_s"] is not None and m["time_to_form_s"] <= 100.0, f"seed {seed}"
         assert m["formation_error_m"]["max"] <= 0.1, f"seed {seed}"
