@@ -28,8 +28,9 @@ import yaml
 
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullParams
-from sim_vehicle.server import (Home, Link, ServerParams, SimVehicle, SystemClock, VehicleServer,
-                                close_all, initial_state, run)
+from sim_vehicle.link import Link
+from sim_vehicle.server import Home, ServerParams, VehicleServer
+from sim_vehicle.vehicle import SimVehicle, SystemClock, close_all, initial_state, run
 
 log = logging.getLogger(__name__)
 

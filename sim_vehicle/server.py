@@ -8,12 +8,11 @@ Layers, each usable alone:
   into a :class:`~sim_vehicle.hull.HullCommand`, :meth:`VehicleServer.outgoing`
   returns the replies and the telemetry that is due.  Messages are dispatched
   through a table of handlers, commands through a second table.
-* :class:`Link` - one pymavlink connection (any connection string), forced to
-  MAVLink 2 without touching pymavlink's module globals; malformed bytes are
-  counted, never raised.
-* :class:`SimVehicle` - one hull: link + server + the physics of ``hull.step``.
-* :func:`run` - the fixed-rate loop: ticks at ``sim_rate_hz`` of simulated time,
-  on a drift-free wall-clock schedule ``speedup`` times faster than real time.
+* :class:`~sim_vehicle.link.Link` - one MAVLink 2 connection;
+  :class:`~sim_vehicle.vehicle.SimVehicle` and :func:`~sim_vehicle.vehicle.run` -
+  one hull on its link and the fixed-rate loop;
+  :mod:`sim_vehicle.params` - the parameter table and protocol;
+  :mod:`sim_vehicle.telemetry` - the message builders; :mod:`sim_vehicle.battery`.
 
 Frames and units: the local frame is the vehicle's own EKF origin (= its home),
 x north (m), y east (m), yaw clockwise from north (rad), yaw rate positive
@@ -54,28 +53,24 @@ import dataclasses
 import enum
 import logging
 import math
-import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Protocol, Sequence, TypeAlias
+from typing import Any, Callable
 
-import numpy as np
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sim_vehicle.geo import GeoOrigin
-from sim_vehicle import plant, sensors, water
-from sim_vehicle.hull import HullCommand, HullParams, HullState, observe, wrap_pi
+from sim_vehicle import sensors
+from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
+from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message, RateLimitedWarning
 
 log = logging.getLogger(__name__)
 
-Message: TypeAlias = mavlink2.MAVLink_message
 STOP = HullCommand(0.0, 0.0)                          # speed and turn-rate targets of zero
 MOTORS_OFF = HullCommand(0.0, 0.0, motors_off=True)   # HOLD, disarmed: no thrust, the hull drifts
 RESULT_ACCEPTED: int = mavlink2.MAV_RESULT_ACCEPTED     # COMMAND_ACK.result values
 RESULT_DENIED: int = mavlink2.MAV_RESULT_DENIED
 RESULT_FAILED: int = mavlink2.MAV_RESULT_FAILED
 RESULT_UNSUPPORTED: int = mavlink2.MAV_RESULT_UNSUPPORTED
-COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1  # 1, as ArduPilot's autopilot
 MAVLINK_VERSION = 3                            # HEARTBEAT.mavlink_version
 
 
@@ -157,7 +152,6 @@ _TIME_EPS_S = 1e-9                    # tolerance on sums of fixed ticks
 LOITER_RETURN_FRACTION = 0.75
 LOITER_SETTLE_FRACTION = 0.25
 LOITER_WEATHERVANE_MIN_M_S = 0.05     # drift below which a loitering hull keeps its heading
-WARN_INTERVAL_S = 5.0                 # between repeats of one warning (s of the caller's clock)
 
 
 def _param(default: float, unit: str, lo: float, hi: float, doc: str) -> Any:
@@ -245,26 +239,6 @@ class ServerStats:
     targets_ignored: int = 0
     targets_dropped: int = 0
     guided_timeouts: int = 0
-
-
-class RateLimitedWarning:
-    """Log a warning at most once per interval of the caller's clock, counting what was held back.
-
-    A flood of bad packets or setpoints must not become a flood of log lines.
-    """
-
-    def __init__(self, interval_s: float) -> None:
-        self._interval_s = interval_s
-        self._last_s = -math.inf
-        self._held = 0
-
-    def warn(self, now_s: float, fmt: str, *args: object, exc_info: bool = False) -> None:
-        if now_s - self._last_s < self._interval_s:
-            self._held += 1
-            return
-        suffix = f" ({self._held} more since last report)" if self._held else ""
-        log.warning(fmt + suffix, *args, exc_info=exc_info)
-        self._last_s, self._held = now_s, 0
 
 
 class VehicleServer:
@@ -792,260 +766,3 @@ def _heading_cdeg(yaw_rad: float) -> int:
     return int(round(math.degrees(yaw_rad) * 100.0)) % 36000
 
 
-# ===================================================================== link
-@dataclass
-class LinkStats:
-    """Counters of one link."""
-
-    packets_in: int = 0
-    packets_out: int = 0
-    bad_packets: int = 0
-    unknown_ids: int = 0
-    io_errors: int = 0
-
-
-class Link:
-    """One MAVLink 2 connection from a pymavlink connection string.
-
-    pymavlink picks MAVLink 1 or 2 through a module global set at import; this
-    class instead gives its connection its own MAVLink 2 codec and turns off
-    the auto-switching, so it works whatever was imported first.
-    """
-
-    MAX_READS_PER_POLL = 256         # bounds the work per tick under a flood
-
-    def __init__(self, connection: str, sysid: int, compid: int = COMPONENT_ID,
-                 monotonic: Callable[[], float] = time.monotonic) -> None:
-        self.connection = connection
-        self.stats = LinkStats()
-        self._monotonic = monotonic
-        self._warn_bad = RateLimitedWarning(WARN_INTERVAL_S)
-        conn = mavutil.mavlink_connection(connection, source_system=sysid, source_component=compid)
-        conn.mav = mavlink2.MAVLink(conn, srcSystem=sysid, srcComponent=compid)
-        conn.mav.robust_parsing = True  # bad bytes come back as BAD_DATA, not exceptions
-        conn.WIRE_PROTOCOL_VERSION = "2.0"
-        conn.first_byte = False         # no auto-switch (it rewrites pymavlink globals)
-        self._conn = conn
-        self._datagrams = isinstance(conn, mavutil.mavudp)
-
-    @property
-    def address(self) -> str:
-        """The connection string with the port actually bound (or aimed at)."""
-        conn = self._conn
-        scheme = self.connection.split(":", 1)[0]
-        if isinstance(conn, mavutil.mavudp):
-            host, port = conn.port.getsockname()[:2] if conn.udp_server else conn.destination_addr[:2]
-            return f"{scheme}:{host}:{port}"
-        if isinstance(conn, mavutil.mavtcpin):
-            host, port = conn.listen.getsockname()[:2]
-            return f"{scheme}:{host}:{port}"
-        return self.connection
-
-    def poll(self) -> list[Message]:
-        """Every whole message received since the last poll; bad bytes are counted and dropped."""
-        out: list[Message] = []
-        for _ in range(self.MAX_READS_PER_POLL):
-            try:
-                data = self._conn.recv(65536)
-            except OSError as exc:
-                self.stats.io_errors += 1
-                self._warn_bad.warn(self._monotonic(), "%s: receive failed: %s", self.connection, exc)
-                break
-            if not data:
-                if isinstance(data, bytes) and isinstance(self._conn, mavutil.mavtcpin):
-                    self._drop_tcp_peer()  # b"" is end of stream; "" means nothing pending
-                break
-            try:
-                msgs = self._conn.mav.parse_buffer(data) or []
-            except Exception as exc:  # the parser must never take the vehicle down
-                self.stats.bad_packets += 1
-                self._warn_bad.warn(self._monotonic(), "%s: parser error %r", self.connection, exc)
-                msgs = []
-                self._reset_parser()
-            if self._datagrams:
-                self._reset_parser()  # a datagram holds whole packets: drop any partial tail
-            for msg in msgs:
-                mtype = msg.get_type()
-                if mtype == "BAD_DATA":
-                    self.stats.bad_packets += 1
-                    self._warn_bad.warn(self._monotonic(), "%s: bad data (%s)", self.connection,
-                                        getattr(msg, "reason", "?"))
-                elif mtype.startswith("UNKNOWN_"):
-                    self.stats.unknown_ids += 1
-                else:
-                    self.stats.packets_in += 1
-                    out.append(msg)
-        return out
-
-    def _drop_tcp_peer(self) -> None:
-        """The TCP client went away: listen for the next one, as ArduPilot SITL does."""
-        conn = self._conn
-        if conn.port is not None:
-            log.info("%s: client disconnected", self.connection)
-            conn.port.close()
-            conn.port = None
-            conn.fd = conn.listen.fileno()
-        self._reset_parser()
-
-    def _reset_parser(self) -> None:
-        mav = self._conn.mav
-        mav.buf = bytearray()
-        mav.buf_index = 0
-        mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
-
-    def send(self, msg: Message) -> None:
-        """Encode and send one message; a socket error is counted, not raised."""
-        try:
-            self._conn.mav.send(msg)
-            self.stats.packets_out += 1
-        except OSError as exc:
-            self.stats.io_errors += 1
-            self._warn_bad.warn(self._monotonic(), "%s: send failed: %s", self.connection, exc)
-
-    def close(self) -> None:
-        self._conn.close()
-
-
-# ================================================================== vehicle
-class MessageLink(Protocol):
-    """What :class:`SimVehicle` needs of a link (a :class:`Link`, or a test double)."""
-
-    def poll(self) -> list[Message]: ...
-    def send(self, msg: Message) -> None: ...
-
-
-class SimVehicle:
-    """One simulated hull: its link, its autopilot (VehicleServer), its sensors and its physics.
-
-    The water is a function of simulated time and ``current_seed`` (every vehicle with the same
-    parameters sees the same current); the receiver's and compass's errors draw from ``rng``.
-    """
-
-    def __init__(self, server: VehicleServer, hull: HullParams, link: MessageLink | None,
-                 rng: np.random.Generator, initial: HullState) -> None:
-        self.server = server
-        self.hull = hull
-        self.link = link
-        self.rng = rng
-        self.state: plant.PlantState = plant.initial(hull, initial.x_m, initial.y_m, initial.yaw_rad) \
-            if hull.model != "unicycle" else initial
-        self._vel_n_m_s = 0.0
-        self._vel_e_m_s = 0.0
-        self._water_rng = water.water_rng(hull)
-        self._water = water.water_init(hull, self._water_rng)
-        self._sensors = sensors.sensors_init(hull, rng)
-        self._ideal_sensors = hull.gnss == "ideal" and hull.compass == "ideal"
-        self._last_sense_s: float | None = None
-
-    def nav_solution(self, now_s: float | None = None) -> NavSolution:
-        """Measured pose (receiver and compass errors) and the last step's ground velocity."""
-        x_m, y_m, yaw_rad = observe(self.state, self.hull, self.rng)
-        vn, ve = self._vel_n_m_s, self._vel_e_m_s
-        if not self._ideal_sensors:
-            dt_s = 0.0 if self._last_sense_s is None or now_s is None else max(now_s - self._last_sense_s, 0.0)
-            self._last_sense_s = now_s
-            self._sensors, (x_m, y_m, yaw_rad, vn, ve) = sensors.sense(
-                self._sensors, x_m, y_m, yaw_rad, vn, ve, self.hull, self.rng, max(dt_s, 1e-6))
-        return NavSolution(x_m, y_m, yaw_rad, self.state.speed_m_s, self.state.yaw_rate_rad_s, vn, ve)
-
-    def tick(self, now_s: float, dt_s: float) -> None:
-        """Receive, control, send, then advance the physics from now_s to now_s + dt_s."""
-        if self.link is not None:
-            for msg in self.link.poll():
-                self.server.handle(msg, now_s)
-        nav = self.nav_solution(now_s)
-        cmd = self.server.control(now_s, nav)
-        if self.link is not None:
-            for msg in self.server.outgoing(now_s, nav):
-                self.link.send(msg)
-        prev = self.state
-        self._water, current = water.current_at(self._water, self.hull, self._water_rng, now_s)
-        self.state = plant.step(prev, cmd, self.hull, dt_s, current)
-        # GPS-like ground velocity: the mean over the step, drift included.
-        self._vel_n_m_s = (self.state.x_m - prev.x_m) / dt_s
-        self._vel_e_m_s = (self.state.y_m - prev.y_m) / dt_s
-
-
-# ===================================================================== loop
-class WallClock(Protocol):
-    """The injected real-time clock of the loop."""
-
-    def monotonic(self) -> float: ...
-    def sleep(self, seconds: float) -> None: ...
-
-
-class SystemClock:
-    """time.monotonic and time.sleep."""
-
-    def monotonic(self) -> float:
-        return time.monotonic()
-
-    def sleep(self, seconds: float) -> None:
-        time.sleep(seconds)
-
-
-@dataclass
-class LoopStats:
-    """How well the loop kept its schedule."""
-
-    ticks: int = 0
-    late_ticks: int = 0          # started more than one tick period behind schedule
-    resyncs: int = 0             # schedule re-anchored after falling too far behind
-    max_lateness_s: float = 0.0  # wall seconds
-
-
-RESYNC_AFTER_S = 1.0             # wall seconds behind schedule before giving up catching up
-
-
-def run(vehicles: Sequence[SimVehicle], *, sim_rate_hz: float, speedup: float, duration_s: float,
-        clock: WallClock, should_stop: Callable[[], bool] = lambda: False) -> LoopStats:
-    """Tick every vehicle at sim_rate_hz of simulated time until duration_s (0 = forever).
-
-    Simulated time is tick count / sim_rate_hz, so it never drifts; tick k is
-    due at wall time t0 + k / (sim_rate_hz * speedup).  A late tick runs at
-    once (catching up); more than RESYNC_AFTER_S behind, the schedule is
-    re-anchored and simulated time slows down rather than bursting.
-    """
-    if not (sim_rate_hz > 0.0 and math.isfinite(sim_rate_hz)):
-        raise ValueError(f"run: sim_rate_hz must be finite and > 0, got {sim_rate_hz!r}")
-    if not (speedup > 0.0 and math.isfinite(speedup)):
-        raise ValueError(f"run: speedup must be finite and > 0, got {speedup!r}")
-    dt_s = 1.0 / sim_rate_hz
-    wall_dt_s = dt_s / speedup
-    stats = LoopStats()
-    t0 = clock.monotonic()
-    k = 0
-    while not should_stop():
-        now_s = k * dt_s
-        if duration_s > 0.0 and now_s >= duration_s - _TIME_EPS_S:
-            break
-        for vehicle in vehicles:
-            vehicle.tick(now_s, dt_s)
-        k += 1
-        stats.ticks = k
-        delay_s = t0 + k * wall_dt_s - clock.monotonic()
-        if delay_s > 0.0:
-            clock.sleep(delay_s)
-            continue
-        lateness_s = -delay_s
-        stats.max_lateness_s = max(stats.max_lateness_s, lateness_s)
-        if lateness_s > RESYNC_AFTER_S:
-            stats.resyncs += 1
-            t0 = clock.monotonic() - k * wall_dt_s
-        elif lateness_s > wall_dt_s:
-            stats.late_ticks += 1
-    return stats
-
-
-def initial_state(home: Home) -> HullState:
-    """At rest at the origin of its own frame, pointing along the home heading."""
-    return HullState(0.0, 0.0, wrap_pi(math.radians(home.heading_deg)))
-
-
-def close_all(links: Iterable[Link]) -> None:
-    """Close every link, logging (not raising) a failure."""
-    for link in links:
-        try:
-            link.close()
-        except OSError as exc:
-            log.warning("%s: close failed: %s", link.connection, exc)

@@ -28,8 +28,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from sim_vehicle import cli
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams, HullState, step
-from sim_vehicle.server import (MSG_GLOBAL_POSITION_INT, Link, Mode, ServerParams, SimVehicle,
-                                VehicleServer)
+from sim_vehicle.link import Link
+from sim_vehicle.server import MSG_GLOBAL_POSITION_INT, Mode, ServerParams, VehicleServer
+from sim_vehicle.vehicle import SimVehicle
 
 GCS_SYSID, GCS_COMPID = 255, mavlink2.MAV_COMP_ID_MISSIONPLANNER
 ORIGIN = GeoOrigin(-35.363261, 149.165230, 584.0)

@@ -1,0 +1,157 @@
+"""One MAVLink 2 connection of the simulated vehicle, and rate-limited warnings.
+
+:class:`Link` wraps a pymavlink connection (any connection string), forced to
+MAVLink 2 without touching pymavlink's module globals; malformed bytes are
+counted, never raised.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, TypeAlias
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+log = logging.getLogger(__name__)
+
+Message: TypeAlias = mavlink2.MAVLink_message
+COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1  # 1, as ArduPilot's autopilot
+WARN_INTERVAL_S = 5.0                 # between repeats of one warning (s of the caller's clock)
+
+
+class RateLimitedWarning:
+    """Log a warning at most once per interval of the caller's clock, counting what was held back.
+
+    A flood of bad packets or setpoints must not become a flood of log lines.
+    """
+
+    def __init__(self, interval_s: float) -> None:
+        self._interval_s = interval_s
+        self._last_s = -math.inf
+        self._held = 0
+
+    def warn(self, now_s: float, fmt: str, *args: object, exc_info: bool = False) -> None:
+        if now_s - self._last_s < self._interval_s:
+            self._held += 1
+            return
+        suffix = f" ({self._held} more since last report)" if self._held else ""
+        log.warning(fmt + suffix, *args, exc_info=exc_info)
+        self._last_s, self._held = now_s, 0
+
+
+
+@dataclass
+class LinkStats:
+    """Counters of one link."""
+
+    packets_in: int = 0
+    packets_out: int = 0
+    bad_packets: int = 0
+    unknown_ids: int = 0
+    io_errors: int = 0
+
+
+class Link:
+    """One MAVLink 2 connection from a pymavlink connection string.
+
+    pymavlink picks MAVLink 1 or 2 through a module global set at import; this
+    class instead gives its connection its own MAVLink 2 codec and turns off
+    the auto-switching, so it works whatever was imported first.
+    """
+
+    MAX_READS_PER_POLL = 256         # bounds the work per tick under a flood
+
+    def __init__(self, connection: str, sysid: int, compid: int = COMPONENT_ID,
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
+        self.connection = connection
+        self.stats = LinkStats()
+        self._monotonic = monotonic
+        self._warn_bad = RateLimitedWarning(WARN_INTERVAL_S)
+        conn = mavutil.mavlink_connection(connection, source_system=sysid, source_component=compid)
+        conn.mav = mavlink2.MAVLink(conn, srcSystem=sysid, srcComponent=compid)
+        conn.mav.robust_parsing = True  # bad bytes come back as BAD_DATA, not exceptions
+        conn.WIRE_PROTOCOL_VERSION = "2.0"
+        conn.first_byte = False         # no auto-switch (it rewrites pymavlink globals)
+        self._conn = conn
+        self._datagrams = isinstance(conn, mavutil.mavudp)
+
+    @property
+    def address(self) -> str:
+        """The connection string with the port actually bound (or aimed at)."""
+        conn = self._conn
+        scheme = self.connection.split(":", 1)[0]
+        if isinstance(conn, mavutil.mavudp):
+            host, port = conn.port.getsockname()[:2] if conn.udp_server else conn.destination_addr[:2]
+            return f"{scheme}:{host}:{port}"
+        if isinstance(conn, mavutil.mavtcpin):
+            host, port = conn.listen.getsockname()[:2]
+            return f"{scheme}:{host}:{port}"
+        return self.connection
+
+    def poll(self) -> list[Message]:
+        """Every whole message received since the last poll; bad bytes are counted and dropped."""
+        out: list[Message] = []
+        for _ in range(self.MAX_READS_PER_POLL):
+            try:
+                data = self._conn.recv(65536)
+            except OSError as exc:
+                self.stats.io_errors += 1
+                self._warn_bad.warn(self._monotonic(), "%s: receive failed: %s", self.connection, exc)
+                break
+            if not data:
+                if isinstance(data, bytes) and isinstance(self._conn, mavutil.mavtcpin):
+                    self._drop_tcp_peer()  # b"" is end of stream; "" means nothing pending
+                break
+            try:
+                msgs = self._conn.mav.parse_buffer(data) or []
+            except Exception as exc:  # the parser must never take the vehicle down
+                self.stats.bad_packets += 1
+                self._warn_bad.warn(self._monotonic(), "%s: parser error %r", self.connection, exc)
+                msgs = []
+                self._reset_parser()
+            if self._datagrams:
+                self._reset_parser()  # a datagram holds whole packets: drop any partial tail
+            for msg in msgs:
+                mtype = msg.get_type()
+                if mtype == "BAD_DATA":
+                    self.stats.bad_packets += 1
+                    self._warn_bad.warn(self._monotonic(), "%s: bad data (%s)", self.connection,
+                                        getattr(msg, "reason", "?"))
+                elif mtype.startswith("UNKNOWN_"):
+                    self.stats.unknown_ids += 1
+                else:
+                    self.stats.packets_in += 1
+                    out.append(msg)
+        return out
+
+    def _drop_tcp_peer(self) -> None:
+        """The TCP client went away: listen for the next one, as ArduPilot SITL does."""
+        conn = self._conn
+        if conn.port is not None:
+            log.info("%s: client disconnected", self.connection)
+            conn.port.close()
+            conn.port = None
+            conn.fd = conn.listen.fileno()
+        self._reset_parser()
+
+    def _reset_parser(self) -> None:
+        mav = self._conn.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+
+    def send(self, msg: Message) -> None:
+        """Encode and send one message; a socket error is counted, not raised."""
+        try:
+            self._conn.mav.send(msg)
+            self.stats.packets_out += 1
+        except OSError as exc:
+            self.stats.io_errors += 1
+            self._warn_bad.warn(self._monotonic(), "%s: send failed: %s", self.connection, exc)
+
+    def close(self) -> None:
+        self._conn.close()
+
