@@ -20,6 +20,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from types import FrameType
 from typing import Any, Mapping, Sequence
 
@@ -29,7 +30,8 @@ import yaml
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullParams
 from sim_vehicle.link import Link
-from sim_vehicle.server import Home, ServerParams, VehicleServer
+from sim_vehicle.params import ParamTable, ServerParams, apply_stored, read_param_file, write_param_file
+from sim_vehicle.server import Home, VehicleServer
 from sim_vehicle.vehicle import SimVehicle, SystemClock, close_all, initial_state, run
 
 log = logging.getLogger(__name__)
@@ -194,6 +196,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="place instance i at i*DISTANCE m along BEARING deg from --home")
     p.add_argument("--config", default=None, help="YAML of HullParams overrides (and an 'autopilot:' section)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor-noise generators")
+    p.add_argument("--params-file", default=None, metavar="PATH",
+                   help="parameter file (ArduPilot .parm, NAME VALUE): loaded at start over the config, rewritten "
+                        "on every PARAM_SET so sets survive a restart; with --count > 1 it must hold {instance}")
     p.add_argument("--duration", type=_non_negative, default=0.0,
                    help="exit after this many simulated seconds; 0 = never")
     verbosity = p.add_mutually_exclusive_group()
@@ -232,6 +237,41 @@ def plan_hulls(args: argparse.Namespace) -> list[HullSpec]:
     return specs
 
 
+class ParamFileStore:
+    """Writes a hull's stored parameters to its file; a failed write is logged (once per failure run), not fatal."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._failing = False
+
+    def __call__(self, stored: Mapping[str, float]) -> bool:
+        try:
+            write_param_file(self.path, stored)
+        except OSError as exc:
+            if not self._failing:
+                log.warning("%s: cannot save parameters: %s", self.path, exc)
+            self._failing = True
+            return False
+        self._failing = False
+        return True
+
+
+def boot_params(template: str | None, spec: HullSpec, hull: HullParams, autopilot: ServerParams,
+                count: int) -> tuple[ParamTable, ParamFileStore | None]:
+    """The parameters a hull starts with: the config, then its parameter file (as ArduPilot's eeprom)."""
+    if template is None:
+        return ParamTable(autopilot, hull, spec.sysid), None
+    if count > 1 and "{instance}" not in template:
+        raise SimConfigError("--params-file", template, "with --count > 1 the path must hold {instance}")
+    path = Path(template.replace("{instance}", str(spec.instance)))
+    try:
+        stored = read_param_file(path)
+        table = apply_stored(autopilot, hull, spec.sysid, stored, str(path))
+    except (OSError, ValueError) as exc:
+        raise SimConfigError("--params-file", "", str(exc)) from None
+    return table, ParamFileStore(path)
+
+
 # -------------------------------------------------------------------- main
 class _StopFlag:
     """Set by SIGINT/SIGTERM; the loop polls it once per tick."""
@@ -257,6 +297,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         hull, autopilot = load_config(args.config) if args.config else (HullParams(), ServerParams())
         specs = plan_hulls(args)
+        booted = [boot_params(args.params_file, spec, hull, autopilot, len(specs)) for spec in specs]
     except SimConfigError as exc:
         print(f"usv-sim: error: {exc}", file=sys.stderr)
         return 2
@@ -268,14 +309,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     links: list[Link] = []
     try:
         vehicles = []
-        for spec in specs:
-            link = Link(spec.link, spec.sysid)
+        for spec, (table, store) in zip(specs, booted):
+            link = Link(spec.link, table.sysid)
             links.append(link)
             origin = GeoOrigin(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_m)
-            server = VehicleServer(spec.sysid, origin, hull, autopilot, unix_time_at_boot_s=unix_boot_s)
+            server = VehicleServer(table.sysid, origin, table.hull, table.server, unix_time_at_boot_s=unix_boot_s,
+                                   stored=table.stored, param_store=store)
             rng = np.random.default_rng([args.seed, spec.instance])
-            vehicles.append(SimVehicle(server, hull, link, rng, initial_state(spec.home)))
-            print(f"usv-sim instance {spec.instance} sysid {spec.sysid} link {link.address}", flush=True)
+            vehicles.append(SimVehicle(server, table.hull, link, rng, initial_state(spec.home)))
+            print(f"usv-sim instance {spec.instance} sysid {table.sysid} link {link.address}", flush=True)
         stats = run(vehicles, sim_rate_hz=autopilot.sim_rate_hz, speedup=args.speedup,
                     duration_s=args.duration, clock=SystemClock(), should_stop=stop)
     except OSError as exc:

@@ -54,14 +54,18 @@ import enum
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from sim_vehicle import battery, commands, telemetry
+from sim_vehicle.commands import CommandArgs
 from sim_vehicle.geo import GeoOrigin
-from sim_vehicle import sensors
 from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
 from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message, RateLimitedWarning
+from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, Mode,
+                               Submode)
+from sim_vehicle.params import BY_NAME, TABLE, ParamRefused, ParamTable, ServerParams, float32, info
 
 log = logging.getLogger(__name__)
 
@@ -71,37 +75,6 @@ RESULT_ACCEPTED: int = mavlink2.MAV_RESULT_ACCEPTED     # COMMAND_ACK.result val
 RESULT_DENIED: int = mavlink2.MAV_RESULT_DENIED
 RESULT_FAILED: int = mavlink2.MAV_RESULT_FAILED
 RESULT_UNSUPPORTED: int = mavlink2.MAV_RESULT_UNSUPPORTED
-MAVLINK_VERSION = 3                            # HEARTBEAT.mavlink_version
-
-
-class Mode(enum.IntEnum):
-    """ArduPilot Rover mode numbers (HEARTBEAT.custom_mode)."""
-
-    MANUAL = 0
-    ACRO = 1
-    STEERING = 3
-    HOLD = 4
-    LOITER = 5
-    AUTO = 10
-    RTL = 11
-    GUIDED = 15
-    INITIALISING = 16
-
-
-SIMULATED_MODES = frozenset({Mode.MANUAL, Mode.HOLD, Mode.LOITER, Mode.GUIDED})
-INITIAL_MODE = Mode.MANUAL            # ArduPilot Rover INITIAL_MODE default
-_MANUAL_INPUT_MODES = frozenset({Mode.MANUAL, Mode.ACRO, Mode.STEERING})
-_AUTOPILOT_MODES = frozenset({Mode.HOLD, Mode.LOITER, Mode.AUTO, Mode.RTL, Mode.GUIDED})
-
-
-class Submode(enum.Enum):
-    """What GUIDED is doing (ArduPilot ModeGuided::SubMode)."""
-
-    STOP = "stop"
-    LOITER = "loiter"
-    TURN_RATE_AND_SPEED = "turn_rate_and_speed"
-    HEADING_AND_SPEED = "heading_and_speed"
-    WAYPOINT = "waypoint"
 
 
 # SET_POSITION_TARGET_*.type_mask groups (POSITION_TARGET_TYPEMASK) as Rover
@@ -115,7 +88,6 @@ MASK_YAW_RATE_IGNORE = 1 << 11
 _BODY_FRAMES = frozenset({mavlink2.MAV_FRAME_BODY_NED, mavlink2.MAV_FRAME_BODY_OFFSET_NED})
 _LOCAL_FRAMES = frozenset({mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_LOCAL_OFFSET_NED}) | _BODY_FRAMES
 
-# Telemetry the server can stream (MAV_CMD_SET_MESSAGE_INTERVAL / REQUEST_MESSAGE).
 MSG_HEARTBEAT = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
 MSG_SYS_STATUS = mavlink2.MAVLINK_MSG_ID_SYS_STATUS
 MSG_SYSTEM_TIME = mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME
@@ -124,10 +96,12 @@ MSG_LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 MSG_GLOBAL_POSITION_INT = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 MSG_VFR_HUD = mavlink2.MAVLINK_MSG_ID_VFR_HUD
 MSG_GPS_RAW_INT = mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT
+MSG_BATTERY_STATUS = mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS
+MSG_HOME_POSITION = mavlink2.MAVLINK_MSG_ID_HOME_POSITION
+MSG_AUTOPILOT_VERSION = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 STATUSTEXT_LEN = 50                   # chars of STATUSTEXT.text
-GPS_HDOP_CENTI = 80                   # GPS_RAW_INT eph, epv: HDOP / VDOP x 100 of an open-sky fix
-GPS_VDOP_CENTI = 120
 HEARTBEAT_INTERVAL_S = 1.0            # ArduPilot sends HEARTBEAT at 1 Hz
+PARAMS_PER_TICK = 10                  # PARAM_VALUEs of a PARAM_REQUEST_LIST sent per tick (ArduPilot paces them)
 
 # REQUEST_DATA_STREAM groups, as ArduPilot files these messages.
 _DATA_STREAMS: dict[int, tuple[int, ...]] = {
@@ -135,16 +109,9 @@ _DATA_STREAMS: dict[int, tuple[int, ...]] = {
     mavlink2.MAV_DATA_STREAM_POSITION: (MSG_GLOBAL_POSITION_INT, MSG_LOCAL_POSITION_NED),
     mavlink2.MAV_DATA_STREAM_EXTRA1: (MSG_ATTITUDE,),
     mavlink2.MAV_DATA_STREAM_EXTRA2: (MSG_VFR_HUD,),
-    mavlink2.MAV_DATA_STREAM_EXTRA3: (MSG_SYSTEM_TIME,),
+    mavlink2.MAV_DATA_STREAM_EXTRA3: (MSG_SYSTEM_TIME, MSG_BATTERY_STATUS),
 }
 
-# SYS_STATUS sensor bits reported present, enabled and healthy.
-_SENSORS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-            | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_GPS
-            | mavlink2.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-            | mavlink2.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-            | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-            | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink2.MAV_SYS_STATUS_AHRS)
 _TIME_EPS_S = 1e-9                    # tolerance on sums of fixed ticks
 # Loiter within LOIT_RADIUS: a resting hull starts back at this fraction of the radius (it overshoots by
 # its stopping distance while it turns and speeds up against the current) and keeps driving until it is
@@ -152,41 +119,6 @@ _TIME_EPS_S = 1e-9                    # tolerance on sums of fixed ticks
 LOITER_RETURN_FRACTION = 0.75
 LOITER_SETTLE_FRACTION = 0.25
 LOITER_WEATHERVANE_MIN_M_S = 0.05     # drift below which a loitering hull keeps its heading
-
-
-def _param(default: float, unit: str, lo: float, hi: float, doc: str) -> Any:
-    """Declare one parameter: default, unit, inclusive range [lo, hi], meaning."""
-    return field(default=default, metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
-
-
-@dataclass(frozen=True)
-class ServerParams:
-    """Autopilot parameters of the simulated vessel (ArduPilot names in the docs)."""
-
-    guid_timeout_s: float = _param(3.0, "s", 0.1, 60.0,
-                                   "GUID_TIMEOUT: stop when speed/turn targets stop for this long")
-    loit_radius_m: float = _param(2.0, "m", 0.0, 100.0, "LOIT_RADIUS: loiter holds station within this")
-    loiter_speed_gain_1_s: float = _param(0.5, "1/s", 0.01, 10.0,
-                                          "LOIT_SPEED_GAIN: loiter speed per metre outside the radius")
-    wp_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "WP_SPEED: cap on guided speed targets and waypoint speed")
-    wp_radius_m: float = _param(2.0, "m", 0.1, 100.0,
-                                "WP_RADIUS: a position target is reached within this distance")
-    heading_gain_1_s: float = _param(1.5, "1/s", 0.05, 20.0,
-                                     "heading controller: turn rate per radian of heading error")
-    battery_voltage_v: float = _param(12.6, "V", 0.0, 60.0, "battery voltage reported in SYS_STATUS")
-    stream_rate_hz: float = _param(1.0, "Hz", 0.05, 50.0,
-                                   "default rate of each telemetry message (ArduPilot SRn_* groups)")
-    sim_rate_hz: float = _param(50.0, "Hz", 5.0, 1000.0, "physics and autopilot rate, in simulated time")
-
-    def check(self) -> None:
-        """Raise ValueError naming the field when a value is non-finite or out of range."""
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ValueError(f"ServerParams.{f.name}: expected a finite number, got {value!r}")
-            if not lo <= value <= hi:
-                raise ValueError(f"ServerParams.{f.name}: {value!r} is out of range, allowed [{lo}, {hi}] {unit}")
 
 
 @dataclass(frozen=True)
@@ -217,16 +149,6 @@ class NavSolution:
     vel_east_m_s: float = 0.0
 
 
-@dataclass(frozen=True)
-class CommandArgs:
-    """One COMMAND_LONG or COMMAND_INT, reduced to what the handlers need."""
-
-    command: int
-    params: tuple[float, float, float, float, float, float, float]
-    source_system: int
-    source_component: int
-
-
 @dataclass
 class ServerStats:
     """Counters of what the server received and refused."""
@@ -239,6 +161,8 @@ class ServerStats:
     targets_ignored: int = 0
     targets_dropped: int = 0
     guided_timeouts: int = 0
+    params_unknown: int = 0
+    params_refused: int = 0
 
 
 class VehicleServer:
@@ -250,7 +174,11 @@ class VehicleServer:
     """
 
     def __init__(self, sysid: int, origin: GeoOrigin, hull: HullParams,
-                 params: ServerParams = ServerParams(), unix_time_at_boot_s: float = 0.0) -> None:
+                 params: ServerParams = ServerParams(), unix_time_at_boot_s: float = 0.0,
+                 stored: Mapping[str, float] | None = None,
+                 param_store: Callable[[Mapping[str, float]], bool] | None = None) -> None:
+        """``stored``: the values a parameter file holds (already applied to hull and params);
+        ``param_store``: called with every stored value after each accepted PARAM_SET, False on failure."""
         if not 1 <= sysid <= 255:
             raise ValueError(f"VehicleServer: sysid must be in [1, 255], got {sysid!r}")
         params.check()
@@ -258,6 +186,15 @@ class VehicleServer:
         self.origin = origin
         self.hull = hull
         self.params = params
+        self.table = ParamTable(params, hull, sysid, stored)
+        self.param_store = param_store
+        self.battery = battery.initial(params)
+        self.last_command = MOTORS_OFF
+        self.failsafe_triggered = False
+        self._last_control_s: float | None = None
+        self._gcs_lost_since_s: float | None = None
+        self._desired_speed_m_s = params.wp_speed_m_s
+        self._param_queue: list[int] = []
         self.unix_time_at_boot_s = unix_time_at_boot_s
         self.stats = ServerStats()
         self._warn = RateLimitedWarning(WARN_INTERVAL_S)
@@ -283,14 +220,11 @@ class VehicleServer:
             "SET_MODE": self._on_set_mode,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target_local_ned,
             "REQUEST_DATA_STREAM": self._on_request_data_stream,
+            "PARAM_REQUEST_LIST": self._on_param_request_list,
+            "PARAM_REQUEST_READ": self._on_param_request_read,
+            "PARAM_SET": self._on_param_set,
         }
-        self._commands: dict[int, Callable[[CommandArgs, float], int]] = {
-            mavlink2.MAV_CMD_DO_SET_MODE: self._cmd_do_set_mode,
-            mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
-            mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
-            mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
-            mavlink2.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
-        }
+        self._commands: dict[int, commands.Handler] = dict(commands.COMMANDS)
         self._submodes: dict[Submode, Callable[[float, NavSolution], HullCommand]] = {
             Submode.STOP: lambda now_s, nav: STOP,
             Submode.LOITER: self._loiter_update,
@@ -298,19 +232,10 @@ class VehicleServer:
             Submode.HEADING_AND_SPEED: self._heading_and_speed_update,
             Submode.WAYPOINT: self._waypoint_update,
         }
-        self._builders: dict[int, Callable[[float, NavSolution], Message]] = {
-            MSG_HEARTBEAT: self._msg_heartbeat,
-            MSG_SYS_STATUS: self._msg_sys_status,
-            MSG_SYSTEM_TIME: self._msg_system_time,
-            MSG_ATTITUDE: self._msg_attitude,
-            MSG_LOCAL_POSITION_NED: self._msg_local_position_ned,
-            MSG_GLOBAL_POSITION_INT: self._msg_global_position_int,
-            MSG_VFR_HUD: self._msg_vfr_hud,
-            MSG_GPS_RAW_INT: self._msg_gps_raw_int,
-        }
+        self.builders: dict[int, telemetry.Builder] = {**telemetry.BUILDERS, **telemetry.ON_REQUEST}
         # Per message id: interval (s, None = off) and next due time (s).
-        self._interval_s: dict[int, float | None] = {i: self._default_interval_s(i) for i in self._builders}
-        self._next_due_s: dict[int, float] = {i: 0.0 for i in self._builders}
+        self._interval_s: dict[int, float | None] = {i: self.default_interval_s(i) for i in self.builders}
+        self._next_due_s: dict[int, float] = {i: 0.0 for i in self.builders}
 
     # ----------------------------------------------------------------- input
     def handle(self, msg: Message, now_s: float) -> None:
@@ -337,7 +262,8 @@ class VehicleServer:
         return True
 
     def _on_heartbeat(self, msg: Any, now_s: float) -> None:
-        if msg.type == mavlink2.MAV_TYPE_GCS:
+        # ArduPilot: only heartbeats from SYSID_MYGCS keep the GCS failsafe off.
+        if msg.get_srcSystem() == self.params.sysid_mygcs:
             self.last_gcs_heartbeat_s = now_s
 
     def _on_command_long(self, msg: Any, now_s: float) -> None:
@@ -350,7 +276,8 @@ class VehicleServer:
         if not self._for_us(msg.target_system, msg.target_component):
             return
         params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        self._run_command(CommandArgs(msg.command, params, msg.get_srcSystem(), msg.get_srcComponent()), now_s)
+        self._run_command(CommandArgs(msg.command, params, msg.get_srcSystem(), msg.get_srcComponent(),
+                                      is_int=True), now_s)
 
     def _run_command(self, args: CommandArgs, now_s: float) -> None:
         handler = self._commands.get(args.command)
@@ -358,7 +285,7 @@ class VehicleServer:
             result = RESULT_UNSUPPORTED
         else:
             try:
-                result = handler(args, now_s)
+                result = handler(self, args, now_s)
             except Exception:  # answer FAILED rather than leave the sender waiting
                 self.stats.handler_errors += 1
                 self._warn.warn(now_s, "sysid %d: command %d failed", self.sysid, args.command, exc_info=True)
@@ -373,17 +300,11 @@ class VehicleServer:
     def _on_set_mode(self, msg: Any, now_s: float) -> None:
         if not self._for_us(msg.target_system):
             return
-        result = self._set_mode_common(msg.base_mode, msg.custom_mode, now_s)
+        result = self.set_mode_common(msg.base_mode, msg.custom_mode, now_s)
         self._ack(mavlink2.MAVLINK_MSG_ID_SET_MODE, result, msg.get_srcSystem(), msg.get_srcComponent())
 
-    # -------------------------------------------------------------- commands
-    def _cmd_do_set_mode(self, args: CommandArgs, now_s: float) -> int:
-        base_mode, custom_mode = args.params[0], args.params[1]
-        if not (math.isfinite(base_mode) and math.isfinite(custom_mode)) or custom_mode < 0:
-            return RESULT_DENIED
-        return self._set_mode_common(int(base_mode), int(custom_mode), now_s)
-
-    def _set_mode_common(self, base_mode: int, custom_mode: int, now_s: float) -> int:
+    # ------------------------------------------------- what commands change
+    def set_mode_common(self, base_mode: int, custom_mode: int, now_s: float) -> int:
         if not base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return RESULT_UNSUPPORTED  # only custom modes, as ArduPilot
         return RESULT_ACCEPTED if self.set_mode(custom_mode, now_s) else RESULT_FAILED
@@ -392,72 +313,68 @@ class VehicleServer:
         """Enter a mode; False when it is not one of the simulated modes."""
         if mode_number not in SIMULATED_MODES:
             log.debug("sysid %d: mode %d refused (simulated: %s)", self.sysid, mode_number,
-                     ", ".join(m.name for m in sorted(SIMULATED_MODES)))
+                      ", ".join(m.name for m in sorted(SIMULATED_MODES)))
             return False
         mode = Mode(mode_number)
         if mode == self.mode:
             return True  # ArduPilot does not re-enter the current mode
         self.mode = mode
-        self._clear_targets()
-        if mode in (Mode.GUIDED, Mode.LOITER):
-            self._start_loiter()
+        self._enter_mode()
         log.info("sysid %d: mode %s at t=%.2f s", self.sysid, mode.name, now_s)
         return True
 
-    def _cmd_arm_disarm(self, args: CommandArgs, now_s: float) -> int:
-        request = args.params[0]
-        if request == 1.0:
-            if not self.armed:
-                self.armed = True
-                self._clear_targets()
-                if self.mode in (Mode.GUIDED, Mode.LOITER):
-                    self._start_loiter()
-                log.info("sysid %d: armed at t=%.2f s", self.sysid, now_s)
-            return RESULT_ACCEPTED
-        if request == 0.0:
-            if self.armed:
-                self.armed = False
-                self._clear_targets()
-                log.info("sysid %d: disarmed at t=%.2f s", self.sysid, now_s)
-            return RESULT_ACCEPTED
-        return RESULT_UNSUPPORTED  # param1 neither 0 nor 1, as ArduPilot
+    def _enter_mode(self) -> None:
+        """Fresh targets for the current mode; GUIDED and LOITER hold station, RTL heads home."""
+        self._clear_targets()
+        self._desired_speed_m_s = self.params.wp_speed_m_s
+        if self.mode in (Mode.GUIDED, Mode.LOITER):
+            self._start_loiter()
+        elif self.mode == Mode.RTL:
+            # ArduPilot ModeRTL: wp_nav at RTL_SPEED (0: WP_SPEED), destination home (= the EKF origin).
+            self._desired_speed_m_s = self.params.rtl_speed_m_s or self.params.wp_speed_m_s
+            self._destination = (0.0, 0.0)
+            self.submode = Submode.WAYPOINT
 
-    def _cmd_set_message_interval(self, args: CommandArgs, now_s: float) -> int:
-        msg_id, interval_us = args.params[0], args.params[1]
-        if not (math.isfinite(msg_id) and math.isfinite(interval_us)) or (interval_us < 0 and interval_us != -1):
-            return RESULT_DENIED
-        msg_id_int = int(msg_id)
-        if msg_id_int not in self._builders:
-            return RESULT_FAILED  # ArduPilot: a message it cannot stream
-        if interval_us == 0:
-            self._interval_s[msg_id_int] = self._default_interval_s(msg_id_int)
-        elif interval_us == -1:
-            self._interval_s[msg_id_int] = None
+    def arm(self, armed: bool, now_s: float) -> None:
+        if armed == self.armed:
+            return
+        self.armed = armed
+        if armed:
+            self._enter_mode()
         else:
-            # ArduPilot keeps ms resolution and caps at 60 s.
-            self._interval_s[msg_id_int] = min(max(interval_us, 1000.0), 60.0e6) * 1e-6
-        self._next_due_s[msg_id_int] = now_s
-        return RESULT_ACCEPTED
+            self._clear_targets()
+        log.info("sysid %d: %s at t=%.2f s", self.sysid, "armed" if armed else "disarmed", now_s)
 
-    def _cmd_get_message_interval(self, args: CommandArgs, now_s: float) -> int:
-        msg_id = args.params[0]
-        if not math.isfinite(msg_id) or not 0 <= msg_id <= 0xFFFF:
-            return RESULT_DENIED   # MESSAGE_INTERVAL's message_id is a uint16
-        interval = self._interval_s.get(int(msg_id), None)
-        # MESSAGE_INTERVAL: -1 = not sent, otherwise the interval in us.
-        interval_us = -1 if interval is None else int(round(interval * 1e6))
-        self._outbox.append(mavlink2.MAVLink_message_interval_message(int(msg_id), interval_us))
-        return RESULT_ACCEPTED
+    def set_desired_speed(self, speed_m_s: float) -> bool:
+        """DO_CHANGE_SPEED / DO_REPOSITION speed for waypoints, RTL and loiter; False where ArduPilot refuses."""
+        if speed_m_s < 0.0:
+            return False
+        if self.mode == Mode.GUIDED and self.submode in (Submode.TURN_RATE_AND_SPEED, Submode.HEADING_AND_SPEED,
+                                                         Submode.STOP):
+            return False   # ArduPilot: the speed comes with each velocity target
+        self._desired_speed_m_s = speed_m_s
+        return True
 
-    def _cmd_request_message(self, args: CommandArgs, now_s: float) -> int:
-        msg_id = args.params[0]
-        if not math.isfinite(msg_id):
-            return RESULT_DENIED
-        builder = self._builders.get(int(msg_id))
+    def go_to(self, north_m: float, east_m: float) -> None:
+        """GUIDED: drive to a point of the local frame, then hold station there."""
+        self._destination = (north_m, east_m)
+        self.submode = Submode.WAYPOINT
+
+    def send(self, msg: Message) -> None:
+        """Queue a reply for the next :meth:`outgoing`."""
+        self._outbox.append(msg)
+
+    def send_now(self, msg_id: int, now_s: float) -> bool:
+        """Queue one message of a type the server can build; False when it cannot."""
+        builder = self.builders.get(msg_id)
         if builder is None:
-            return RESULT_FAILED
-        self._outbox.append(builder(now_s, self._nav))
-        return RESULT_ACCEPTED
+            return False
+        self._outbox.append(builder(self, now_s, self._nav))
+        return True
+
+    def set_interval(self, msg_id: int, interval_s: float | None, now_s: float) -> None:
+        self._interval_s[msg_id] = interval_s
+        self._next_due_s[msg_id] = now_s
 
     def _on_request_data_stream(self, msg: Any, now_s: float) -> None:
         """Deprecated REQUEST_DATA_STREAM, still honoured by ArduPilot: a rate (Hz) per group."""
@@ -469,11 +386,54 @@ class VehicleServer:
             ids = list(_DATA_STREAMS.get(msg.req_stream_id, ()))
         for msg_id in ids:
             on = msg.start_stop != 0 and msg.req_message_rate > 0
-            self._interval_s[msg_id] = 1.0 / msg.req_message_rate if on else None
-            self._next_due_s[msg_id] = now_s
+            self.set_interval(msg_id, 1.0 / msg.req_message_rate if on else None, now_s)
 
-    def _default_interval_s(self, msg_id: int) -> float:
+    def default_interval_s(self, msg_id: int) -> float | None:
+        if msg_id in telemetry.ON_REQUEST:
+            return None
         return HEARTBEAT_INTERVAL_S if msg_id == MSG_HEARTBEAT else 1.0 / self.params.stream_rate_hz
+
+    # ------------------------------------------------------------ parameters
+    def _param_value(self, index: int) -> Message:
+        spec = TABLE[index]
+        return mavlink2.MAVLink_param_value_message(spec.name.encode("ascii"), float32(self.table.value(index)),
+                                                    info(spec).mav_type, len(TABLE), index)
+
+    def _on_param_request_list(self, msg: Any, now_s: float) -> None:
+        if self._for_us(msg.target_system, msg.target_component):
+            self._param_queue = list(range(len(TABLE)))   # sent PARAMS_PER_TICK at a time by outgoing()
+
+    def _on_param_request_read(self, msg: Any, now_s: float) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        index = msg.param_index if msg.param_index >= 0 else BY_NAME.get(_param_id(msg.param_id), -1)
+        if not 0 <= index < len(TABLE):
+            self.stats.params_unknown += 1   # ArduPilot answers nothing for an unknown parameter
+            return
+        self._outbox.append(self._param_value(index))
+
+    def _on_param_set(self, msg: Any, now_s: float) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        name = _param_id(msg.param_id)
+        index = BY_NAME.get(name)
+        if index is None:
+            self.stats.params_unknown += 1
+            return
+        try:
+            self.table.set(index, float(msg.param_value))
+        except ParamRefused as exc:
+            self.stats.params_refused += 1
+            self.statustext(mavlink2.MAV_SEVERITY_WARNING, f"Param write denied ({name}): {exc}")
+            self._outbox.append(self._param_value(index))   # the old value, as ArduPilot does
+            return
+        self.params, self.hull = self.table.server, self.table.hull
+        log.info("sysid %d: %s set to %g", self.sysid, name, self.table.value(index))
+        if TABLE[index].reboot:
+            self.statustext(mavlink2.MAV_SEVERITY_INFO, f"{name} takes effect at the next start")
+        if self.param_store is not None and not self.param_store(self.table.stored):
+            self.statustext(mavlink2.MAV_SEVERITY_WARNING, "Parameter save failed")
+        self._outbox.append(self._param_value(index))
 
     # ---------------------------------------------------------- guided input
     def _on_set_position_target_local_ned(self, msg: Any, now_s: float) -> None:
@@ -568,13 +528,51 @@ class VehicleServer:
     def control(self, now_s: float, nav: NavSolution) -> HullCommand:
         """The hull command for this tick, from the mode, the targets and the nav solution."""
         self._nav = nav
+        self._gcs_failsafe_check(now_s)
+        cmd = self._mode_command(now_s, nav)
+        # The battery feeds the motors' thrust (~ speed squared through the water) since the last tick.
+        if self._last_control_s is not None and now_s > self._last_control_s:
+            thrust = 0.0 if cmd.motors_off else (max(nav.speed_m_s, 0.0) / self.hull.max_speed_m_s) ** 2
+            self.battery = battery.step(self.battery, battery.draw_a(thrust, self.params), self.params,
+                                        now_s - self._last_control_s)
+        self._last_control_s = now_s
+        self.last_command = cmd
+        return cmd
+
+    def _mode_command(self, now_s: float, nav: NavSolution) -> HullCommand:
         if not self.armed:
             return MOTORS_OFF  # disarmed: no thrust
-        if self.mode == Mode.GUIDED:
+        if self.mode in (Mode.GUIDED, Mode.RTL):
             return self._submodes[self.submode](now_s, nav)
         if self.mode == Mode.LOITER:
             return self._loiter_update(now_s, nav)
         return MOTORS_OFF  # HOLD (motors off, the boat drifts); MANUAL with no RC input
+
+    def _gcs_failsafe_check(self, now_s: float) -> None:
+        """ArduPilot Rover's GCS failsafe: no heartbeat from SYSID_MYGCS for FS_GCS_TIMEOUT, then for FS_TIMEOUT
+        more, then FS_ACTION (not in RTL or HOLD; never before the GCS was first heard)."""
+        p = self.params
+        lost = p.fs_gcs_enable != 0 and self.last_gcs_heartbeat_s is not None \
+            and now_s - self.last_gcs_heartbeat_s >= p.fs_gcs_timeout_s
+        if not lost:
+            if self.failsafe_triggered:
+                self.statustext(mavlink2.MAV_SEVERITY_INFO, "GCS Failsafe Cleared")
+            self.failsafe_triggered = False
+            self._gcs_lost_since_s = None
+            return
+        if self._gcs_lost_since_s is None:
+            self._gcs_lost_since_s = now_s
+        if self.failsafe_triggered or now_s - self._gcs_lost_since_s <= p.fs_timeout_s \
+                or self.mode in (Mode.RTL, Mode.HOLD):
+            return
+        self.failsafe_triggered = True
+        self.statustext(mavlink2.MAV_SEVERITY_WARNING, "GCS Failsafe")
+        action = FailsafeAction(p.fs_action)
+        if action == FailsafeAction.TERMINATE:
+            self.arm(False, now_s)
+        for mode in FAILSAFE_MODES[action]:
+            if self.set_mode(mode, now_s):
+                break
 
     def _check_timeout(self, now_s: float) -> bool:
         """ArduPilot's guided timeout; True (and loiter started) when the target is stale."""
@@ -600,10 +598,15 @@ class VehicleServer:
         dn, de = self._destination[0] - nav.x_m, self._destination[1] - nav.y_m
         dist_m = math.hypot(dn, de)
         if dist_m <= self.params.wp_radius_m:
+            # Boats loiter at the destination (ArduPilot ModeGuided / ModeRTL), and say so.
+            if self.mode == Mode.RTL:
+                self.statustext(mavlink2.MAV_SEVERITY_INFO, "Reached destination")
+            else:
+                self._outbox.append(mavlink2.MAVLink_mission_item_reached_message(0))
             self._start_loiter()
             return self._loiter_update(now_s, nav)
         # Arrive at a speed the hull can brake from within the remaining distance.
-        speed = min(self.params.wp_speed_m_s, math.sqrt(2.0 * self.hull.max_decel_m_s2 * dist_m))
+        speed = min(self._desired_speed_m_s, math.sqrt(2.0 * self.hull.max_decel_m_s2 * dist_m))
         return self._drive_toward(math.atan2(de, dn), speed, nav)
 
     def _loiter_update(self, now_s: float, nav: NavSolution) -> HullCommand:
@@ -630,7 +633,7 @@ class VehicleServer:
             if drift_m_s < LOITER_WEATHERVANE_MIN_M_S:
                 return STOP
             return HullCommand(0.0, self._steer_to(math.atan2(-nav.vel_east_m_s, -nav.vel_north_m_s), nav))
-        speed = min(dist_m * self.params.loiter_speed_gain_1_s, self.params.wp_speed_m_s)
+        speed = min(dist_m * self.params.loiter_speed_gain_1_s, self._desired_speed_m_s)
         bearing_rad = math.atan2(de, dn)
         # Turn (nearly) in place first: sailing on while turning carries the hull off downstream.
         ratio = max(math.cos(wrap_pi(bearing_rad - nav.yaw_rad)), 0.0)
@@ -674,10 +677,12 @@ class VehicleServer:
         if nav is not None:
             self._nav = nav
         out, self._outbox = self._outbox, []
+        queue, self._param_queue = self._param_queue[:PARAMS_PER_TICK], self._param_queue[PARAMS_PER_TICK:]
+        out.extend(self._param_value(i) for i in queue)
         for msg_id, interval in self._interval_s.items():
             if interval is None or now_s + _TIME_EPS_S < self._next_due_s[msg_id]:
                 continue
-            out.append(self._builders[msg_id](now_s, self._nav))
+            out.append(self.builders[msg_id](self, now_s, self._nav))
             # Drift-free schedule; after a gap (rate change) restart from now.
             nxt = self._next_due_s[msg_id] + interval
             self._next_due_s[msg_id] = nxt if nxt > now_s + _TIME_EPS_S else now_s + interval
@@ -687,82 +692,8 @@ class VehicleServer:
         """Current interval of a streamed message (s), None when it is off or unknown."""
         return self._interval_s.get(msg_id)
 
-    @staticmethod
-    def _boot_ms(now_s: float) -> int:
-        return int(round(now_s * 1000.0)) & 0xFFFFFFFF
 
-    def _base_mode(self) -> int:
-        base: int = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self.mode in _MANUAL_INPUT_MODES:
-            base |= mavlink2.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        if self.mode in _AUTOPILOT_MODES:
-            base |= mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
-        if self.armed:
-            base |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
-        return base
-
-    def _msg_heartbeat(self, now_s: float, nav: NavSolution) -> Message:
-        # ArduPilot Rover: STANDBY in HOLD, ACTIVE otherwise.
-        status = mavlink2.MAV_STATE_STANDBY if self.mode == Mode.HOLD else mavlink2.MAV_STATE_ACTIVE
-        return mavlink2.MAVLink_heartbeat_message(
-            mavlink2.MAV_TYPE_SURFACE_BOAT, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
-            self._base_mode(), int(self.mode), status, MAVLINK_VERSION)
-
-    def _msg_sys_status(self, now_s: float, nav: NavSolution) -> Message:
-        voltage_mv = int(round(self.params.battery_voltage_v * 1000.0))
-        return mavlink2.MAVLink_sys_status_message(
-            _SENSORS, _SENSORS, _SENSORS, 0, voltage_mv,
-            -1, -1,                # current (cA) and remaining (%) not measured
-            0, 0, 0, 0, 0, 0)
-
-    def _msg_system_time(self, now_s: float, nav: NavSolution) -> Message:
-        unix_us = int(round((self.unix_time_at_boot_s + now_s) * 1e6))
-        return mavlink2.MAVLink_system_time_message(unix_us, self._boot_ms(now_s))
-
-    def _msg_attitude(self, now_s: float, nav: NavSolution) -> Message:
-        return mavlink2.MAVLink_attitude_message(self._boot_ms(now_s), 0.0, 0.0, nav.yaw_rad, 0.0, 0.0,
-                                                 nav.yaw_rate_rad_s)
-
-    def _msg_local_position_ned(self, now_s: float, nav: NavSolution) -> Message:
-        return mavlink2.MAVLink_local_position_ned_message(self._boot_ms(now_s), nav.x_m, nav.y_m, 0.0,
-                                                           nav.vel_north_m_s, nav.vel_east_m_s, 0.0)
-
-    def _msg_global_position_int(self, now_s: float, nav: NavSolution) -> Message:
-        lat_deg, lon_deg = self.origin.to_global(nav.x_m, nav.y_m)
-        return mavlink2.MAVLink_global_position_int_message(
-            self._boot_ms(now_s),
-            int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)),       # degE7
-            int(round(self.origin.alt_m * 1000.0)), 0,                   # mm AMSL, mm above home
-            _int16(nav.vel_north_m_s * 100.0), _int16(nav.vel_east_m_s * 100.0), 0,  # cm/s
-            _heading_cdeg(nav.yaw_rad))
-
-    def _msg_gps_raw_int(self, now_s: float, nav: NavSolution) -> Message:
-        """The receiver: fix type and satellites of the hull's GNSS preset, course and speed over ground."""
-        preset = sensors.GNSS_PRESETS[self.hull.gnss]
-        lat_deg, lon_deg = self.origin.to_global(nav.x_m, nav.y_m)
-        ground_m_s = math.hypot(nav.vel_north_m_s, nav.vel_east_m_s)
-        cog_cdeg = _heading_cdeg(math.atan2(nav.vel_east_m_s, nav.vel_north_m_s)) if ground_m_s > 0.0 else 0
-        h_acc_mm = int(round(max(preset.horizontal_rms_m, 0.001) * 1000.0))
-        return mavlink2.MAVLink_gps_raw_int_message(
-            int(round((self.unix_time_at_boot_s + now_s) * 1e6)), preset.fix_type,
-            int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), int(round(self.origin.alt_m * 1000.0)),
-            GPS_HDOP_CENTI, GPS_VDOP_CENTI, int(round(ground_m_s * 100.0)) & 0xFFFF, cog_cdeg,
-            preset.satellites, alt_ellipsoid=0, h_acc=h_acc_mm, v_acc=2 * h_acc_mm, vel_acc=0, hdg_acc=0, yaw=0)
-
-    def _msg_vfr_hud(self, now_s: float, nav: NavSolution) -> Message:
-        ground_m_s = math.hypot(nav.vel_north_m_s, nav.vel_east_m_s)
-        throttle_pct = int(round(100.0 * max(nav.speed_m_s, 0.0) / self.hull.max_speed_m_s))
-        heading_deg = _heading_cdeg(nav.yaw_rad) // 100
-        return mavlink2.MAVLink_vfr_hud_message(nav.speed_m_s, ground_m_s, heading_deg,
-                                                min(throttle_pct, 100), self.origin.alt_m, 0.0)
-
-
-def _int16(value: float) -> int:
-    return max(-32768, min(32767, int(round(value))))
-
-
-def _heading_cdeg(yaw_rad: float) -> int:
-    """Heading in centidegrees, [0, 36000)."""
-    return int(round(math.degrees(yaw_rad) * 100.0)) % 36000
-
-
+def _param_id(raw: Any) -> str:
+    """PARAM_*.param_id as a name: NUL-padded up to 16 chars (pymavlink gives str or bytes)."""
+    text = raw.decode("ascii", "replace") if isinstance(raw, (bytes, bytearray)) else str(raw)
+    return text.split("\x00", 1)[0]

@@ -38,8 +38,9 @@ class SimVehicle:
 
     def __init__(self, server: VehicleServer, hull: HullParams, link: MessageLink | None,
                  rng: np.random.Generator, initial: HullState) -> None:
+        if hull != server.hull:
+            raise ValueError("SimVehicle: hull must be the server's (a PARAM_SET changes both through the server)")
         self.server = server
-        self.hull = hull
         self.link = link
         self.rng = rng
         self.state: plant.PlantState = plant.initial(hull, initial.x_m, initial.y_m, initial.yaw_rad) \
@@ -51,6 +52,11 @@ class SimVehicle:
         self._sensors = sensors.sensors_init(hull, rng)
         self._ideal_sensors = hull.gnss == "ideal" and hull.compass == "ideal"
         self._last_sense_s: float | None = None
+
+    @property
+    def hull(self) -> HullParams:
+        """The hull's parameters as set now (SIM_* and ATC_* parameters apply live)."""
+        return self.server.hull
 
     def nav_solution(self, now_s: float | None = None) -> NavSolution:
         """Measured pose (receiver and compass errors) and the last step's ground velocity."""

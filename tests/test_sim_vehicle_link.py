@@ -170,8 +170,8 @@ def test_heartbeat_like_ardupilot_rover_boat() -> None:
     (mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (2,), mavlink2.MAV_RESULT_UNSUPPORTED),
     (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_GLOBAL_POSITION_INT, 1e5), mavlink2.MAV_RESULT_ACCEPTED),
     (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_GLOBAL_POSITION_INT, -2), mavlink2.MAV_RESULT_DENIED),
-    (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS, 1e5),
-     mavlink2.MAV_RESULT_FAILED),
+    (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (mavlink2.MAVLINK_MSG_ID_RC_CHANNELS, 1e5),
+     mavlink2.MAV_RESULT_FAILED),                                                  # not a message it streams
     (mavlink2.MAV_CMD_REQUEST_MESSAGE, (MSG_GLOBAL_POSITION_INT,), mavlink2.MAV_RESULT_ACCEPTED),
     (mavlink2.MAV_CMD_USER_1, (), mavlink2.MAV_RESULT_UNSUPPORTED),                 # unknown command
     (mavlink2.MAV_CMD_NAV_TAKEOFF, (), mavlink2.MAV_RESULT_UNSUPPORTED),
@@ -375,7 +375,9 @@ def test_telemetry_units() -> None:
     assert gpi.hdg == 3000                                             # cdeg
     assert_allclose(att.yaw, math.radians(30.0), atol=1e-6)            # rad
     assert hud.heading == 30 and abs(hud.groundspeed - 1.0) < 0.01     # deg, m/s
-    assert sys_status.voltage_battery == 12600                         # mV
+    bat = b.link.of_type("BATTERY_STATUS")[-1]
+    assert 11500 < sys_status.voltage_battery < 12600                  # mV: the battery model, sagging under load
+    assert abs(sys_status.voltage_battery - bat.voltages[0]) < 100
     assert abs(st.time_boot_ms - 1000 * (b.now_s - b.dt_s)) <= 1000    # ms of simulated time
     assert st.time_unix_usec >= 1.7e15
 
