@@ -8,6 +8,7 @@ every wait is bounded and keyed to the simulated time the vehicle reports.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -25,7 +26,7 @@ from numpy.testing import assert_allclose
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim_vehicle import cli
+from sim_vehicle import cli, params
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams, HullState, step
 from sim_vehicle.link import Link
@@ -514,6 +515,7 @@ class Gcs:
         self.texts: list[tuple[int, str]] = []
         self.acks: list[Any] = []
         self.heartbeats: list[Any] = []
+        self.by_type: dict[str, list[Any]] = {}
         self.wall_deadline = time.monotonic() + WALL_LIMIT_S
 
     def close(self) -> None:
@@ -529,6 +531,7 @@ class Gcs:
                     return
                 continue
             mtype = msg.get_type()
+            self.by_type.setdefault(mtype, []).append(msg)
             if hasattr(msg, "time_boot_ms"):
                 self.sim_ms = max(self.sim_ms, msg.time_boot_ms)
             if mtype == "GLOBAL_POSITION_INT":
@@ -578,14 +581,14 @@ class Gcs:
         return north, east, math.radians(g.hdg / 100.0), math.hypot(g.vx, g.vy) / 100.0
 
 
-@pytest.fixture()
-def usv_sim(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], int]]:
+@contextlib.contextmanager
+def running_usv_sim(tmp_path: Path, *extra: str, name: str = "usv-sim") -> Iterator[tuple[subprocess.Popen[str], int]]:
     """usv-sim as a real process on an OS-chosen UDP port; killed (and reaped) afterwards."""
-    errlog = open(tmp_path / "usv-sim.stderr", "w")
+    errlog = open(tmp_path / f"{name}.stderr", "w")
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [sys.executable, "-m", "sim_vehicle.cli", "--link", "udpin:127.0.0.1:0", "--speedup", str(SPEEDUP),
-         f"--home={ORIGIN.lat_deg},{ORIGIN.lon_deg},{ORIGIN.alt_m},0", "--seed", "3"],
+         f"--home={ORIGIN.lat_deg},{ORIGIN.lon_deg},{ORIGIN.alt_m},0", "--seed", "3", *extra],
         stdout=subprocess.PIPE, stderr=errlog, text=True, env=env)
     try:
         assert proc.stdout is not None
@@ -596,7 +599,7 @@ def usv_sim(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], int]]:
         line = proc.stdout.readline() if ready else ""
         errlog.flush()
         assert line.startswith("usv-sim instance 0 sysid 1 link udpin:127.0.0.1:"), \
-            (line, (tmp_path / "usv-sim.stderr").read_text())
+            (line, (tmp_path / f"{name}.stderr").read_text())
         yield proc, int(line.rsplit(":", 1)[1])
     finally:
         if proc.poll() is None:
@@ -609,6 +612,12 @@ def usv_sim(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], int]]:
         if proc.stdout is not None:
             proc.stdout.close()
         errlog.close()
+
+
+@pytest.fixture()
+def usv_sim(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], int]]:
+    with running_usv_sim(tmp_path) as sim:
+        yield sim
 
 
 @pytest.mark.sitl
@@ -708,6 +717,146 @@ def test_usv_sim_exits_after_duration(tmp_path: Path) -> None:
     assert [ln.split()[:5] for ln in lines] == [["usv-sim", "instance", "3", "sysid", "4"],
                                                ["usv-sim", "instance", "4", "sysid", "5"]]
     assert time.monotonic() - started < 10.0
+
+
+def _wait_for(gcs: Gcs, what: Callable[[], Any], sim_s: float, each: Callable[[], None] | None = None) -> Any:
+    """Pump until what() is truthy, at most sim_s simulated seconds; its value (AssertionError if never)."""
+    target = gcs.sim_ms + 1000.0 * sim_s
+    while gcs.sim_ms < target:
+        got = what()
+        if got:
+            return got
+        if each is not None:
+            each()
+        gcs.pump(0.02)
+    got = what()
+    assert got, f"not within {sim_s} s simulated"
+    return got
+
+
+def _param_list(gcs: Gcs) -> dict[str, Any]:
+    """PARAM_REQUEST_LIST as MAVProxy sends it, then every PARAM_VALUE until param_count are in."""
+    n0 = len(gcs.by_type.get("PARAM_VALUE", []))
+    gcs.conn.mav.param_request_list_send(1, 1)
+
+    def complete() -> dict[str, Any] | None:
+        got = gcs.by_type.get("PARAM_VALUE", [])[n0:]
+        if got and len({m.param_index for m in got}) == got[0].param_count:
+            return {m.param_id: m for m in got}
+        return None
+    return _wait_for(gcs, complete, 5.0)
+
+
+def _param(gcs: Gcs, name: str, value: float | None = None) -> float:
+    """PARAM_REQUEST_READ by name (or PARAM_SET when value is given); the value of the answering PARAM_VALUE."""
+    n0 = len(gcs.by_type.get("PARAM_VALUE", []))
+    if value is None:
+        gcs.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+    else:
+        gcs.conn.mav.param_set_send(1, 1, name.encode(), value, mavlink2.MAV_PARAM_TYPE_REAL32)
+    answer = _wait_for(gcs, lambda: [m for m in gcs.by_type.get("PARAM_VALUE", [])[n0:] if m.param_id == name], 3.0)
+    return float(answer[-1].param_value)
+
+
+@pytest.mark.sitl
+def test_usv_sim_parameters_home_version_gps_over_udp(tmp_path: Path) -> None:
+    """A pymavlink GCS as MAVProxy: the parameter list, a GUID_TIMEOUT that changes the timeout and survives a
+    restart, HOME_POSITION, AUTOPILOT_VERSION and a 3D fix."""
+    parm = tmp_path / "usv-sim.parm"
+    ok = mavlink2.MAV_RESULT_ACCEPTED
+    with running_usv_sim(tmp_path, "--params-file", str(parm)) as (proc, port):
+        gcs = Gcs(port)
+        try:
+            gcs.wait_heartbeat()
+            values = _param_list(gcs)
+            assert len(values) >= 20
+            assert sorted(m.param_index for m in values.values()) == list(range(len(values)))
+            assert values["GUID_TIMEOUT"].param_value == pytest.approx(3.0)
+            assert _param(gcs, "LOIT_RADIUS") == pytest.approx(2.0)
+            assert _param(gcs, "GUID_TIMEOUT", 1.0) == pytest.approx(1.0)
+            assert _param(gcs, "GUID_TIMEOUT", 500.0) == pytest.approx(1.0)      # refused: out of range
+            assert any("Param write denied (GUID_TIMEOUT)" in text for _, text in gcs.texts)
+
+            assert gcs.command(mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAVLINK_MSG_ID_HOME_POSITION) == ok
+            home = _wait_for(gcs, lambda: gcs.by_type.get("HOME_POSITION"), 2.0)[-1]
+            assert (home.latitude, home.longitude) == (round(ORIGIN.lat_deg * 1e7), round(ORIGIN.lon_deg * 1e7))
+            assert gcs.command(mavlink2.MAV_CMD_GET_HOME_POSITION) == ok
+            assert gcs.command(mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == ok
+            version = _wait_for(gcs, lambda: gcs.by_type.get("AUTOPILOT_VERSION"), 2.0)[-1]
+            assert version.capabilities & mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            assert gcs.command(mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1) == ok
+            _wait_for(gcs, lambda: len(gcs.by_type.get("AUTOPILOT_VERSION", [])) >= 2, 2.0)
+            gps = _wait_for(gcs, lambda: gcs.by_type.get("GPS_RAW_INT"), 3.0)[-1]
+            assert gps.fix_type >= 3 and gps.satellites_visible >= 6
+
+            # The new GUID_TIMEOUT at work: targets stop, the vehicle stops commanding after 1 s, not 3 s.
+            assert gcs.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.GUIDED) == ok
+            assert gcs.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ok
+            gcs.wait_sim(3.0, each=lambda: gcs.send_speed_turn(1.5, 0.0))
+            gcs.send_speed_turn(1.5, 0.0)
+            t_last_ms = gcs.sim_ms
+            text = "target not received last 1.0 secs, stopping"
+            t_text_ms = _wait_for(gcs, lambda: next((t for t, x in gcs.texts if x == text), None), 3.0)
+            assert 800 <= t_text_ms - t_last_ms <= 1400, t_text_ms - t_last_ms
+        finally:
+            gcs.close()
+    assert params.read_param_file(parm) == {"GUID_TIMEOUT": 1.0}
+    # Restarted on the same file: the set survived.
+    with running_usv_sim(tmp_path, "--params-file", str(parm), name="usv-sim-2") as (proc, port):
+        gcs = Gcs(port)
+        try:
+            gcs.wait_heartbeat()
+            assert _param(gcs, "GUID_TIMEOUT") == pytest.approx(1.0)
+        finally:
+            gcs.close()
+
+
+@pytest.mark.sitl
+def test_usv_sim_reposition_change_speed_rtl_battery_status_over_udp(tmp_path: Path) -> None:
+    ok = mavlink2.MAV_RESULT_ACCEPTED
+    with running_usv_sim(tmp_path) as (proc, port):
+        gcs = Gcs(port)
+        try:
+            gcs.wait_heartbeat()
+            assert gcs.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, MSG_GLOBAL_POSITION_INT, 200_000) == ok
+            status = _wait_for(gcs, lambda: gcs.by_type.get("SYS_STATUS"), 3.0)[-1]
+            fence, gps = mavlink2.MAV_SYS_STATUS_GEOFENCE, mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+            assert status.onboard_control_sensors_health & fence                 # no "fence breach" in MAVProxy
+            assert status.onboard_control_sensors_present & status.onboard_control_sensors_enabled \
+                & status.onboard_control_sensors_health & gps
+            battery0 = _wait_for(gcs, lambda: gcs.by_type.get("BATTERY_STATUS"), 3.0)[-1]
+
+            assert gcs.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.GUIDED) == ok
+            assert gcs.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ok
+            assert gcs.command(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0) == ok
+            lat, lon = ORIGIN.to_global(25.0, 10.0)
+            n_acks = len(gcs.acks)
+            gcs.conn.mav.command_int_send(1, 1, mavlink2.MAV_FRAME_GLOBAL, mavlink2.MAV_CMD_DO_REPOSITION, 0, 0,
+                                          -1, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0)
+            ack = _wait_for(gcs, lambda: [a for a in gcs.acks[n_acks:] if a.command == mavlink2.MAV_CMD_DO_REPOSITION],
+                            2.0)[-1]
+            assert ack.result == ok
+            n0 = len(gcs.gpi)
+
+            def near(north: float, east: float, within_m: float) -> bool:
+                x, y, _, _ = gcs.pose()
+                return math.hypot(x - north, y - east) < within_m
+            _wait_for(gcs, lambda: near(25.0, 10.0, 2.5), 45.0)
+            speeds = [math.hypot(g.vx, g.vy) / 100.0 for g in gcs.gpi[n0:]]
+            assert 0.9 < max(speeds) < 1.1                                       # DO_CHANGE_SPEED's 1.0 m/s
+            gcs.wait_sim(5.0)
+            assert near(25.0, 10.0, 3.0)                                         # holds there
+
+            assert gcs.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.RTL) == ok
+            _wait_for(gcs, lambda: any(text == "Reached destination" for _, text in gcs.texts), 40.0)
+            assert near(0.0, 0.0, 3.0) and gcs.heartbeats[-1].custom_mode == Mode.RTL
+            gcs.wait_sim(5.0)
+            assert near(0.0, 0.0, 4.5)                                           # loitering at home
+            battery1 = gcs.by_type["BATTERY_STATUS"][-1]
+            assert battery1.current_consumed > battery0.current_consumed + 10     # mAh drawn by the trip
+            assert battery1.voltages[0] < battery0.voltages[0]
+        finally:
+            gcs.close()
 
 
 def test_bench_helpers_are_consistent() -> None:
