@@ -16,60 +16,62 @@ Layers, each usable alone:
 
 Frames and units: the local frame is the vehicle's own EKF origin (= its home),
 x north (m), y east (m), yaw clockwise from north (rad), yaw rate positive
-clockwise.  SI inside; MAVLink scalings (degE7, mm, cm/s, cdeg, ms, mV) only in
-the ``_msg_*`` builders.
+clockwise.  SI inside; MAVLink scalings only in :mod:`sim_vehicle.telemetry`.
 
 Behaviour copied from ArduPilot Rover (Rover/GCS_MAVLink_Rover.cpp,
-Rover/mode_guided.cpp, Rover/mode_loiter.cpp, libraries/GCS_MAVLink):
+Rover/mode_guided.cpp, mode_loiter.cpp, mode_rtl.cpp, failsafe.cpp,
+libraries/GCS_MAVLink):
 
 * boots in MANUAL (``INITIAL_MODE`` default 0); simulated modes are MANUAL 0,
-  HOLD 4, LOITER 5, GUIDED 15 (another mode number is refused with FAILED, as
-  ArduPilot answers a mode it cannot enter);
-* entering GUIDED or LOITER, arming in them, and a guided timeout all start
-  the boat's loiter: hold station at the stopping point within
-  ``loit_radius_m``, driving back when pushed out, bow turned against the drift
-  (see ``_loiter_update`` for where this departs from ArduPilot's law);
+  HOLD 4, LOITER 5, RTL 11, GUIDED 15 (another mode number is refused with
+  FAILED, as ArduPilot answers a mode it cannot enter);
+* entering GUIDED or LOITER, arming in them, a guided timeout and reaching a
+  GUIDED destination or home in RTL all start the boat's loiter: hold station
+  at the stopping point within LOIT_RADIUS, driving back when pushed out, bow
+  turned against the drift (see :func:`sim_vehicle.guidance.loiter`);
+* RTL drives home (the EKF origin) at RTL_SPEED (0: WP_SPEED), says "Reached
+  destination" within WP_RADIUS, then loiters there, still in RTL;
 * HOLD and disarmed stop the motors: the boat drifts with current and wind;
 * the hull is ``HullParams.model``: the unicycle takes the speed / turn-rate
   targets directly, the otter through usv-sim's PI loops (sim_vehicle.plant);
-* GPS_RAW_INT (EXTENDED_STATUS stream) carries the receiver preset's fix type
-  and satellites; positions and heading carry its errors (sim_vehicle.sensors);
 * SET_POSITION_TARGET_LOCAL_NED is ignored outside GUIDED (and, a project
   choice, while disarmed); ignore bits are read as ArduPilot does (any bit of a
   group set = the group is ignored); a target whose acceleration is not ignored
   is dropped with STATUSTEXT "Ignoring SET_POSITION_TARGET_LOCAL_NED; set
-  ACC_IGNORE in mask"; speed is clamped to ``wp_speed_m_s`` (WP_SPEED);
-* speed/turn-rate and speed/heading targets time out after ``guid_timeout_s``
-  (GUID_TIMEOUT) with STATUSTEXT "target not received last 3.0 secs,
-  stopping"; position targets do not time out;
-* every COMMAND_LONG / COMMAND_INT addressed to us gets a COMMAND_ACK:
-  UNSUPPORTED for an unknown command, FAILED where ArduPilot fails, DENIED
-  for a parameter that cannot be valid (non-finite, negative interval);
-  SET_MODE is answered with COMMAND_ACK(command=11) as ArduPilot does.
+  ACC_IGNORE in mask"; speed is clamped to WP_SPEED;
+* speed/turn-rate and speed/heading targets time out after GUID_TIMEOUT with
+  STATUSTEXT "target not received last 3.0 secs, stopping"; position targets
+  (and DO_REPOSITION) do not time out; DO_CHANGE_SPEED sets the speed of
+  waypoints, RTL and loiter, refused (FAILED) under velocity targets;
+* GCS failsafe (FS_GCS_ENABLE): no HEARTBEAT from SYSID_MYGCS for
+  FS_GCS_TIMEOUT, then FS_TIMEOUT more, runs FS_ACTION (not in RTL or HOLD,
+  never before that GCS was first heard); HEARTBEAT turns CRITICAL;
+* the parameter protocol over :data:`sim_vehicle.params.TABLE`, applied live;
+* every COMMAND_LONG / COMMAND_INT addressed to us gets a COMMAND_ACK
+  (:mod:`sim_vehicle.commands`); SET_MODE is answered with COMMAND_ACK(command=11).
 """
 from __future__ import annotations
 
-import dataclasses
-import enum
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim_vehicle import battery, commands, telemetry
+from sim_vehicle import battery, commands, guidance, telemetry
+from sim_vehicle import params as parameters
 from sim_vehicle.commands import CommandArgs
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
 from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message, RateLimitedWarning
 from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, Mode,
                                Submode)
-from sim_vehicle.params import BY_NAME, TABLE, ParamRefused, ParamTable, ServerParams, float32, info
+from sim_vehicle.params import ParamTable, ServerParams
 
 log = logging.getLogger(__name__)
 
-STOP = HullCommand(0.0, 0.0)                          # speed and turn-rate targets of zero
+STOP = guidance.STOP                                  # speed and turn-rate targets of zero
 MOTORS_OFF = HullCommand(0.0, 0.0, motors_off=True)   # HOLD, disarmed: no thrust, the hull drifts
 RESULT_ACCEPTED: int = mavlink2.MAV_RESULT_ACCEPTED     # COMMAND_ACK.result values
 RESULT_DENIED: int = mavlink2.MAV_RESULT_DENIED
@@ -99,26 +101,10 @@ MSG_GPS_RAW_INT = mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT
 MSG_BATTERY_STATUS = mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS
 MSG_HOME_POSITION = mavlink2.MAVLINK_MSG_ID_HOME_POSITION
 MSG_AUTOPILOT_VERSION = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-STATUSTEXT_LEN = 50                   # chars of STATUSTEXT.text
 HEARTBEAT_INTERVAL_S = 1.0            # ArduPilot sends HEARTBEAT at 1 Hz
 PARAMS_PER_TICK = 10                  # PARAM_VALUEs of a PARAM_REQUEST_LIST sent per tick (ArduPilot paces them)
 
-# REQUEST_DATA_STREAM groups, as ArduPilot files these messages.
-_DATA_STREAMS: dict[int, tuple[int, ...]] = {
-    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: (MSG_SYS_STATUS, MSG_GPS_RAW_INT),
-    mavlink2.MAV_DATA_STREAM_POSITION: (MSG_GLOBAL_POSITION_INT, MSG_LOCAL_POSITION_NED),
-    mavlink2.MAV_DATA_STREAM_EXTRA1: (MSG_ATTITUDE,),
-    mavlink2.MAV_DATA_STREAM_EXTRA2: (MSG_VFR_HUD,),
-    mavlink2.MAV_DATA_STREAM_EXTRA3: (MSG_SYSTEM_TIME, MSG_BATTERY_STATUS),
-}
-
 _TIME_EPS_S = 1e-9                    # tolerance on sums of fixed ticks
-# Loiter within LOIT_RADIUS: a resting hull starts back at this fraction of the radius (it overshoots by
-# its stopping distance while it turns and speeds up against the current) and keeps driving until it is
-# within the settle fraction, so a steady current is held inside the radius, not at its edge.
-LOITER_RETURN_FRACTION = 0.75
-LOITER_SETTLE_FRACTION = 0.25
-LOITER_WEATHERVANE_MIN_M_S = 0.05     # drift below which a loitering hull keeps its heading
 
 
 @dataclass(frozen=True)
@@ -220,9 +206,9 @@ class VehicleServer:
             "SET_MODE": self._on_set_mode,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target_local_ned,
             "REQUEST_DATA_STREAM": self._on_request_data_stream,
-            "PARAM_REQUEST_LIST": self._on_param_request_list,
-            "PARAM_REQUEST_READ": self._on_param_request_read,
-            "PARAM_SET": self._on_param_set,
+            "PARAM_REQUEST_LIST": lambda msg, now_s: parameters.on_param_request_list(self, msg),
+            "PARAM_REQUEST_READ": lambda msg, now_s: parameters.on_param_request_read(self, msg),
+            "PARAM_SET": lambda msg, now_s: parameters.on_param_set(self, msg),
         }
         self._commands: dict[int, commands.Handler] = dict(commands.COMMANDS)
         self._submodes: dict[Submode, Callable[[float, NavSolution], HullCommand]] = {
@@ -251,7 +237,7 @@ class VehicleServer:
             self.stats.handler_errors += 1
             self._warn.warn(now_s, "sysid %d: handler for %s failed", self.sysid, msg.get_type(), exc_info=True)
 
-    def _for_us(self, target_system: int, target_component: int | None = None) -> bool:
+    def for_us(self, target_system: int, target_component: int | None = None) -> bool:
         """MAVLink routing: act on messages addressed to us or broadcast (0)."""
         if target_system not in (0, self.sysid):
             self.stats.not_for_us += 1
@@ -267,13 +253,13 @@ class VehicleServer:
             self.last_gcs_heartbeat_s = now_s
 
     def _on_command_long(self, msg: Any, now_s: float) -> None:
-        if not self._for_us(msg.target_system, msg.target_component):
+        if not self.for_us(msg.target_system, msg.target_component):
             return
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         self._run_command(CommandArgs(msg.command, params, msg.get_srcSystem(), msg.get_srcComponent()), now_s)
 
     def _on_command_int(self, msg: Any, now_s: float) -> None:
-        if not self._for_us(msg.target_system, msg.target_component):
+        if not self.for_us(msg.target_system, msg.target_component):
             return
         params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
         self._run_command(CommandArgs(msg.command, params, msg.get_srcSystem(), msg.get_srcComponent(),
@@ -298,7 +284,7 @@ class VehicleServer:
             target_system=to_system, target_component=to_component))
 
     def _on_set_mode(self, msg: Any, now_s: float) -> None:
-        if not self._for_us(msg.target_system):
+        if not self.for_us(msg.target_system):
             return
         result = self.set_mode_common(msg.base_mode, msg.custom_mode, now_s)
         self._ack(mavlink2.MAVLINK_MSG_ID_SET_MODE, result, msg.get_srcSystem(), msg.get_srcComponent())
@@ -360,6 +346,10 @@ class VehicleServer:
         self._destination = (north_m, east_m)
         self.submode = Submode.WAYPOINT
 
+    def queue_param_list(self) -> None:
+        """PARAM_REQUEST_LIST: every parameter, PARAMS_PER_TICK per :meth:`outgoing`."""
+        self._param_queue = list(range(len(self.table)))
+
     def send(self, msg: Message) -> None:
         """Queue a reply for the next :meth:`outgoing`."""
         self._outbox.append(msg)
@@ -378,12 +368,12 @@ class VehicleServer:
 
     def _on_request_data_stream(self, msg: Any, now_s: float) -> None:
         """Deprecated REQUEST_DATA_STREAM, still honoured by ArduPilot: a rate (Hz) per group."""
-        if not self._for_us(msg.target_system, msg.target_component):
+        if not self.for_us(msg.target_system, msg.target_component):
             return
         if msg.req_stream_id == mavlink2.MAV_DATA_STREAM_ALL:
-            ids = [i for group in _DATA_STREAMS.values() for i in group]
+            ids = [i for group in telemetry.DATA_STREAMS.values() for i in group]
         else:
-            ids = list(_DATA_STREAMS.get(msg.req_stream_id, ()))
+            ids = list(telemetry.DATA_STREAMS.get(msg.req_stream_id, ()))
         for msg_id in ids:
             on = msg.start_stop != 0 and msg.req_message_rate > 0
             self.set_interval(msg_id, 1.0 / msg.req_message_rate if on else None, now_s)
@@ -393,51 +383,9 @@ class VehicleServer:
             return None
         return HEARTBEAT_INTERVAL_S if msg_id == MSG_HEARTBEAT else 1.0 / self.params.stream_rate_hz
 
-    # ------------------------------------------------------------ parameters
-    def _param_value(self, index: int) -> Message:
-        spec = TABLE[index]
-        return mavlink2.MAVLink_param_value_message(spec.name.encode("ascii"), float32(self.table.value(index)),
-                                                    info(spec).mav_type, len(TABLE), index)
-
-    def _on_param_request_list(self, msg: Any, now_s: float) -> None:
-        if self._for_us(msg.target_system, msg.target_component):
-            self._param_queue = list(range(len(TABLE)))   # sent PARAMS_PER_TICK at a time by outgoing()
-
-    def _on_param_request_read(self, msg: Any, now_s: float) -> None:
-        if not self._for_us(msg.target_system, msg.target_component):
-            return
-        index = msg.param_index if msg.param_index >= 0 else BY_NAME.get(_param_id(msg.param_id), -1)
-        if not 0 <= index < len(TABLE):
-            self.stats.params_unknown += 1   # ArduPilot answers nothing for an unknown parameter
-            return
-        self._outbox.append(self._param_value(index))
-
-    def _on_param_set(self, msg: Any, now_s: float) -> None:
-        if not self._for_us(msg.target_system, msg.target_component):
-            return
-        name = _param_id(msg.param_id)
-        index = BY_NAME.get(name)
-        if index is None:
-            self.stats.params_unknown += 1
-            return
-        try:
-            self.table.set(index, float(msg.param_value))
-        except ParamRefused as exc:
-            self.stats.params_refused += 1
-            self.statustext(mavlink2.MAV_SEVERITY_WARNING, f"Param write denied ({name}): {exc}")
-            self._outbox.append(self._param_value(index))   # the old value, as ArduPilot does
-            return
-        self.params, self.hull = self.table.server, self.table.hull
-        log.info("sysid %d: %s set to %g", self.sysid, name, self.table.value(index))
-        if TABLE[index].reboot:
-            self.statustext(mavlink2.MAV_SEVERITY_INFO, f"{name} takes effect at the next start")
-        if self.param_store is not None and not self.param_store(self.table.stored):
-            self.statustext(mavlink2.MAV_SEVERITY_WARNING, "Parameter save failed")
-        self._outbox.append(self._param_value(index))
-
     # ---------------------------------------------------------- guided input
     def _on_set_position_target_local_ned(self, msg: Any, now_s: float) -> None:
-        if not self._for_us(msg.target_system, msg.target_component):
+        if not self.for_us(msg.target_system, msg.target_component):
             return
         if self.mode != Mode.GUIDED or not self.armed or msg.coordinate_frame not in _LOCAL_FRAMES:
             self.stats.targets_ignored += 1
@@ -610,67 +558,22 @@ class VehicleServer:
         return self._drive_toward(math.atan2(de, dn), speed, nav)
 
     def _loiter_update(self, now_s: float, nav: NavSolution) -> HullCommand:
-        """Station keeping within LOIT_RADIUS, as ArduPilot's boat loiter, holding against a current.
-
-        ArduPilot asks (distance - radius) x LOIT_SPEED_GAIN of its ground-speed loop, which a
-        current pushes to the edge of the radius; here a hull at rest starts back at
-        LOITER_RETURN_FRACTION of the radius and asks distance x gain until it is within
-        LOITER_SETTLE_FRACTION, so it holds inside the radius whatever the hull model; its speed
-        falls with the cosine of the heading error (none at 90 degrees or more) so a skid-steer
-        hull turns on the spot rather than being carried off while it turns.
-        """
-        dn, de = self._loiter_point[0] - nav.x_m, self._loiter_point[1] - nav.y_m
-        dist_m = math.hypot(dn, de)
-        radius_m = self.params.loit_radius_m
-        if dist_m > LOITER_RETURN_FRACTION * radius_m:
-            self._loiter_returning = True
-        elif dist_m <= LOITER_SETTLE_FRACTION * radius_m:
-            self._loiter_returning = False
-        if not self._loiter_returning:
-            # Near the point: zero speed, bow turned against the drift (weathervaning), so a hull
-            # whose speed loop measures ground speed holds the current on its bow.
-            drift_m_s = math.hypot(nav.vel_north_m_s, nav.vel_east_m_s)
-            if drift_m_s < LOITER_WEATHERVANE_MIN_M_S:
-                return STOP
-            return HullCommand(0.0, self._steer_to(math.atan2(-nav.vel_east_m_s, -nav.vel_north_m_s), nav))
-        speed = min(dist_m * self.params.loiter_speed_gain_1_s, self._desired_speed_m_s)
-        bearing_rad = math.atan2(de, dn)
-        # Turn (nearly) in place first: sailing on while turning carries the hull off downstream.
-        ratio = max(math.cos(wrap_pi(bearing_rad - nav.yaw_rad)), 0.0)
-        return HullCommand(speed * ratio, self._steer_to(bearing_rad, nav))
+        cmd, self._loiter_returning = guidance.loiter(self._loiter_point, self._loiter_returning, nav,
+                                                      self.params, self.hull, self._desired_speed_m_s)
+        return cmd
 
     def _drive_toward(self, bearing_rad: float, speed_m_s: float, nav: NavSolution) -> HullCommand:
-        # ArduPilot loiter: 45 deg of heading error gives 75 % speed, 90 deg or more 50 %.
-        err = abs(wrap_pi(bearing_rad - nav.yaw_rad))
-        ratio = 1.0 - 0.5 * min(err / (0.5 * math.pi), 1.0)
-        return HullCommand(speed_m_s * ratio, self._steer_to(bearing_rad, nav))
+        return guidance.drive_toward(bearing_rad, speed_m_s, nav, self.params, self.hull)
 
     def _steer_to(self, heading_rad: float, nav: NavSolution) -> float:
-        """Proportional heading controller: turn rate (rad/s, + clockwise), clamped to the hull's."""
-        rate = self.params.heading_gain_1_s * wrap_pi(heading_rad - nav.yaw_rad)
-        limit = self.hull.max_yaw_rate_rad_s
-        return max(-limit, min(limit, rate))
+        return guidance.steer_to(heading_rad, nav, self.params, self.hull)
 
     # ---------------------------------------------------------------- output
     def statustext(self, severity: int, text: str) -> None:
-        """Queue a STATUSTEXT; text longer than one message goes in MAVLink 2 chunks.
-
-        One chunk has id 0; a longer text gets a non-zero id and chunk_seq
-        0, 1, ..., and a final empty chunk when its length is a multiple of 50,
-        so the receiver sees the terminating NUL.
-        """
+        """Queue a STATUSTEXT (MAVLink 2 chunks when longer than one message)."""
         log.debug("sysid %d: STATUSTEXT %s", self.sysid, text)
-        raw = text.encode("ascii", "replace")
-        if len(raw) <= STATUSTEXT_LEN:
-            self._outbox.append(mavlink2.MAVLink_statustext_message(severity, raw))
-            return
-        self._statustext_id = self._statustext_id % 0xFFFF + 1
-        chunks = [raw[i:i + STATUSTEXT_LEN] for i in range(0, len(raw), STATUSTEXT_LEN)]
-        if len(raw) % STATUSTEXT_LEN == 0:
-            chunks.append(b"")
-        for seq, chunk in enumerate(chunks):
-            self._outbox.append(mavlink2.MAVLink_statustext_message(severity, chunk, id=self._statustext_id,
-                                                                    chunk_seq=seq))
+        msgs, self._statustext_id = telemetry.statustext_chunks(severity, text, self._statustext_id)
+        self._outbox.extend(msgs)
 
     def outgoing(self, now_s: float, nav: NavSolution | None = None) -> list[Message]:
         """Replies queued since the last call, then every telemetry message due at now_s."""
@@ -678,7 +581,7 @@ class VehicleServer:
             self._nav = nav
         out, self._outbox = self._outbox, []
         queue, self._param_queue = self._param_queue[:PARAMS_PER_TICK], self._param_queue[PARAMS_PER_TICK:]
-        out.extend(self._param_value(i) for i in queue)
+        out.extend(parameters.param_value(self.table, i) for i in queue)
         for msg_id, interval in self._interval_s.items():
             if interval is None or now_s + _TIME_EPS_S < self._next_due_s[msg_id]:
                 continue
@@ -692,8 +595,3 @@ class VehicleServer:
         """Current interval of a streamed message (s), None when it is off or unknown."""
         return self._interval_s.get(msg_id)
 
-
-def _param_id(raw: Any) -> str:
-    """PARAM_*.param_id as a name: NUL-padded up to 16 chars (pymavlink gives str or bytes)."""
-    text = raw.decode("ascii", "replace") if isinstance(raw, (bytes, bytearray)) else str(raw)
-    return text.split("\x00", 1)[0]

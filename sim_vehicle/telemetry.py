@@ -191,6 +191,26 @@ def autopilot_version(srv: VehicleServer, now_s: float, nav: NavSolution) -> Mes
         0, 0, 0x5553_5653_494D_0000 | srv.sysid, uid2=bytes(18))   # uid: "USVSIM" + sysid
 
 
+STATUSTEXT_LEN = 50                   # chars of STATUSTEXT.text
+
+
+def statustext_chunks(severity: int, text: str, last_id: int) -> tuple[list[Message], int]:
+    """STATUSTEXT message(s) for a text, and the chunk id used (last_id when one message was enough).
+
+    One chunk has id 0; a longer text gets a non-zero id and chunk_seq 0, 1, ..., and a final
+    empty chunk when its length is a multiple of 50, so the receiver sees the terminating NUL.
+    """
+    raw = text.encode("ascii", "replace")
+    if len(raw) <= STATUSTEXT_LEN:
+        return [mavlink2.MAVLink_statustext_message(severity, raw)], last_id
+    chunk_id = last_id % 0xFFFF + 1
+    chunks = [raw[i:i + STATUSTEXT_LEN] for i in range(0, len(raw), STATUSTEXT_LEN)]
+    if len(raw) % STATUSTEXT_LEN == 0:
+        chunks.append(b"")
+    return [mavlink2.MAVLink_statustext_message(severity, chunk, id=chunk_id, chunk_seq=seq)
+            for seq, chunk in enumerate(chunks)], chunk_id
+
+
 BUILDERS: dict[int, Builder] = {
     mavlink2.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink2.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
@@ -206,4 +226,13 @@ BUILDERS: dict[int, Builder] = {
 ON_REQUEST: dict[int, Builder] = {
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+}
+# REQUEST_DATA_STREAM groups, as ArduPilot files these messages.
+DATA_STREAMS: dict[int, tuple[int, ...]] = {
+    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT),
+    mavlink2.MAV_DATA_STREAM_POSITION: (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                        mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    mavlink2.MAV_DATA_STREAM_EXTRA1: (mavlink2.MAVLINK_MSG_ID_ATTITUDE,),
+    mavlink2.MAV_DATA_STREAM_EXTRA2: (mavlink2.MAVLINK_MSG_ID_VFR_HUD,),
+    mavlink2.MAV_DATA_STREAM_EXTRA3: (mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS),
 }
