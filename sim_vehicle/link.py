@@ -28,8 +28,9 @@ class RateLimitedWarning:
     A flood of bad packets or setpoints must not become a flood of log lines.
     """
 
-    def __init__(self, interval_s: float) -> None:
+    def __init__(self, interval_s: float, logger: logging.Logger = log) -> None:
         self._interval_s = interval_s
+        self._log = logger
         self._last_s = -math.inf
         self._held = 0
 
@@ -38,7 +39,7 @@ class RateLimitedWarning:
             self._held += 1
             return
         suffix = f" ({self._held} more since last report)" if self._held else ""
-        log.warning(fmt + suffix, *args, exc_info=exc_info)
+        self._log.warning(fmt + suffix, *args, exc_info=exc_info)
         self._last_s, self._held = now_s, 0
 
 

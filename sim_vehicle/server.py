@@ -183,7 +183,7 @@ class VehicleServer:
         self._param_queue: list[int] = []
         self.unix_time_at_boot_s = unix_time_at_boot_s
         self.stats = ServerStats()
-        self._warn = RateLimitedWarning(WARN_INTERVAL_S)
+        self._warn = RateLimitedWarning(WARN_INTERVAL_S, log)
         self.mode = INITIAL_MODE
         self.armed = False
         self.submode = Submode.STOP
