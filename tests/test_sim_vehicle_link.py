@@ -12,7 +12,9 @@ import contextlib
 import dataclasses
 import math
 import os
+import re
 import selectors
+import shutil
 import socket
 import subprocess
 import sys
@@ -857,6 +859,59 @@ def test_usv_sim_reposition_change_speed_rtl_battery_status_over_udp(tmp_path: P
             assert battery1.voltages[0] < battery0.voltages[0]
         finally:
             gcs.close()
+
+
+MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
+
+
+@pytest.mark.sitl
+@pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed (pip install MAVProxy): this interop "
+                                             "test needs the real mavproxy.py as the client")
+def test_mavproxy_fetches_and_sets_usv_sim_parameters(tmp_path: Path) -> None:
+    """MAVProxy itself as the GCS: it detects the boat, downloads every parameter, sets one (which usv-sim
+    stores), reads it back, and never reports a fence breach."""
+    assert MAVPROXY is not None
+    parm = tmp_path / "usv-sim.parm"
+    log_path = tmp_path / "mavproxy.out"
+
+    def wait_text(needle: str, wall_s: float) -> bool:
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end:
+            if needle in log_path.read_text(errors="replace"):
+                return True
+            time.sleep(0.2)
+        return False
+
+    with running_usv_sim(tmp_path, "--params-file", str(parm)) as (proc, port), open(log_path, "w") as out:
+        mpx = subprocess.Popen([MAVPROXY, f"--master=udpout:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
+                                "--cmd=set param_ftp 0"], stdin=subprocess.PIPE, stdout=out,
+                               stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+        try:
+            assert mpx.stdin is not None
+            assert wait_text("Received", 30.0), log_path.read_text()
+            mpx.stdin.write("param set GUID_TIMEOUT 2.5\n")
+            mpx.stdin.flush()
+            end = time.monotonic() + 10.0
+            while params.read_param_file(parm).get("GUID_TIMEOUT") != 2.5 and time.monotonic() < end:
+                time.sleep(0.1)
+            mpx.stdin.write("param show GUID_TIMEOUT\n")
+            mpx.stdin.flush()
+            assert wait_text("GUID_TIMEOUT     2.5", 10.0), log_path.read_text()
+        finally:
+            if mpx.stdin is not None:
+                mpx.stdin.close()
+            mpx.terminate()
+            try:
+                mpx.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                mpx.kill()
+                mpx.wait(timeout=10)
+    text = log_path.read_text(errors="replace")
+    assert "Detected vehicle 1:1" in text
+    received = re.search(r"Received (\d+) parameters", text)
+    assert received and int(received.group(1)) >= 20, text
+    assert "fence breach" not in text
+    assert params.read_param_file(parm) == {"GUID_TIMEOUT": 2.5}
 
 
 def test_bench_helpers_are_consistent() -> None:
