@@ -65,6 +65,7 @@ class ServerParams:
     wp_radius_m: float = _param(2.0, "m", 0.1, 100.0,
                                 "WP_RADIUS: a position target is reached within this distance")
     rtl_speed_m_s: float = _param(0.0, "m/s", 0.0, 20.0, "RTL_SPEED: speed home in RTL; 0 = WP_SPEED")
+    mis_done_behave: int = _param(0, "-", 0, 1, "MIS_DONE_BEHAVE: at the end of an AUTO mission 0 hold, 1 loiter")
     heading_gain_1_s: float = _param(1.5, "1/s", 0.05, 20.0,
                                      "ATC_STR_ANG_P: turn rate per radian of heading error")
     fs_gcs_enable: int = _param(0, "-", 0, 2, "FS_GCS_ENABLE: 0 off, 1 on, 2 on but AUTO continues")
@@ -127,6 +128,7 @@ TABLE: tuple[ParamSpec, ...] = (
     _s("WP_SPEED", "wp_speed_m_s"),
     _s("WP_RADIUS", "wp_radius_m"),
     _s("RTL_SPEED", "rtl_speed_m_s"),
+    _s("MIS_DONE_BEHAVE", "mis_done_behave"),
     _s("ATC_STR_ANG_P", "heading_gain_1_s"),
     _s("FS_ACTION", "fs_action"),
     _s("FS_TIMEOUT", "fs_timeout_s"),

@@ -59,14 +59,14 @@ from typing import Any, Callable, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim_vehicle import battery, commands, guidance, telemetry
+from sim_vehicle import battery, commands, guidance, guided, mission, telemetry
 from sim_vehicle import params as parameters
 from sim_vehicle.commands import CommandArgs
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
 from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message, RateLimitedWarning
-from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, Mode,
-                               Submode)
+from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, GcsFailsafe, Mode,
+                               Submode, gcs_failsafe_step)
 from sim_vehicle.params import ParamTable, ServerParams
 
 log = logging.getLogger(__name__)
@@ -78,17 +78,6 @@ RESULT_DENIED: int = mavlink2.MAV_RESULT_DENIED
 RESULT_FAILED: int = mavlink2.MAV_RESULT_FAILED
 RESULT_UNSUPPORTED: int = mavlink2.MAV_RESULT_UNSUPPORTED
 
-
-# SET_POSITION_TARGET_*.type_mask groups (POSITION_TARGET_TYPEMASK) as Rover
-# reads them (Rover/defines.h): horizontal bits only, a group is ignored when
-# any of its bits is set; the z bits (2, 5, 8) do not matter to a boat.
-MASK_POS_IGNORE = 0b000_000_011
-MASK_VEL_IGNORE = 0b000_011_000
-MASK_ACC_IGNORE = 0b011_000_000
-MASK_YAW_IGNORE = 1 << 10
-MASK_YAW_RATE_IGNORE = 1 << 11
-_BODY_FRAMES = frozenset({mavlink2.MAV_FRAME_BODY_NED, mavlink2.MAV_FRAME_BODY_OFFSET_NED})
-_LOCAL_FRAMES = frozenset({mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_LOCAL_OFFSET_NED}) | _BODY_FRAMES
 
 MSG_HEARTBEAT = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
 MSG_SYS_STATUS = mavlink2.MAVLINK_MSG_ID_SYS_STATUS
@@ -176,11 +165,11 @@ class VehicleServer:
         self.param_store = param_store
         self.battery = battery.initial(params)
         self.last_command = MOTORS_OFF
-        self.failsafe_triggered = False
+        self._gcs_fs = GcsFailsafe()
         self._last_control_s: float | None = None
-        self._gcs_lost_since_s: float | None = None
         self._desired_speed_m_s = params.wp_speed_m_s
         self._param_queue: list[int] = []
+        self.mission = mission.Mission(mission.Waypoint(round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7)))
         self.unix_time_at_boot_s = unix_time_at_boot_s
         self.stats = ServerStats()
         self._warn = RateLimitedWarning(WARN_INTERVAL_S, log)
@@ -204,11 +193,13 @@ class VehicleServer:
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
             "SET_MODE": self._on_set_mode,
-            "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target_local_ned,
+            "SET_POSITION_TARGET_LOCAL_NED": lambda msg, now_s: guided.on_set_position_target_local_ned(
+                self, msg, now_s),
             "REQUEST_DATA_STREAM": self._on_request_data_stream,
             "PARAM_REQUEST_LIST": lambda msg, now_s: parameters.on_param_request_list(self, msg),
             "PARAM_REQUEST_READ": lambda msg, now_s: parameters.on_param_request_read(self, msg),
             "PARAM_SET": lambda msg, now_s: parameters.on_param_set(self, msg),
+            **{name: lambda msg, now_s: mission.on_message(self, msg, now_s) for name in mission.MESSAGES},
         }
         self._commands: dict[int, commands.Handler] = dict(commands.COMMANDS)
         self._submodes: dict[Submode, Callable[[float, NavSolution], HullCommand]] = {
@@ -304,6 +295,9 @@ class VehicleServer:
         mode = Mode(mode_number)
         if mode == self.mode:
             return True  # ArduPilot does not re-enter the current mode
+        if mode == Mode.AUTO and not self.mission.items:
+            self.statustext(mavlink2.MAV_SEVERITY_WARNING, "No mission, cannot enter AUTO")
+            return False
         self.mode = mode
         self._enter_mode()
         log.info("sysid %d: mode %s at t=%.2f s", self.sysid, mode.name, now_s)
@@ -314,12 +308,24 @@ class VehicleServer:
         self._clear_targets()
         self._desired_speed_m_s = self.params.wp_speed_m_s
         if self.mode in (Mode.GUIDED, Mode.LOITER):
-            self._start_loiter()
+            self.start_loiter()
         elif self.mode == Mode.RTL:
             # ArduPilot ModeRTL: wp_nav at RTL_SPEED (0: WP_SPEED), destination home (= the EKF origin).
             self._desired_speed_m_s = self.params.rtl_speed_m_s or self.params.wp_speed_m_s
-            self._destination = (0.0, 0.0)
-            self.submode = Submode.WAYPOINT
+            self.go_to(0.0, 0.0)
+        elif self.mode == Mode.AUTO:
+            self.mission_changed(0.0)
+
+    def mission_changed(self, now_s: float) -> None:
+        """In AUTO: head for the current mission item (after an upload, a clear or MISSION_SET_CURRENT)."""
+        if self.mode != Mode.AUTO:
+            return
+        m = self.mission
+        if not 1 <= m.current <= len(m.items):
+            self.submode = Submode.STOP
+            return
+        wp = m.item(m.current)
+        self.go_to(*self.origin.to_local(wp.lat_e7 * 1e-7, wp.lon_e7 * 1e-7))
 
     def arm(self, armed: bool, now_s: float) -> None:
         if armed == self.armed:
@@ -384,70 +390,28 @@ class VehicleServer:
         return HEARTBEAT_INTERVAL_S if msg_id == MSG_HEARTBEAT else 1.0 / self.params.stream_rate_hz
 
     # ---------------------------------------------------------- guided input
-    def _on_set_position_target_local_ned(self, msg: Any, now_s: float) -> None:
-        if not self.for_us(msg.target_system, msg.target_component):
-            return
-        if self.mode != Mode.GUIDED or not self.armed or msg.coordinate_frame not in _LOCAL_FRAMES:
-            self.stats.targets_ignored += 1
-            return
-        mask = msg.type_mask
-        pos_ignore = bool(mask & MASK_POS_IGNORE)
-        vel_ignore = bool(mask & MASK_VEL_IGNORE)
-        acc_ignore = bool(mask & MASK_ACC_IGNORE)
-        yaw_ignore = bool(mask & MASK_YAW_IGNORE)
-        yaw_rate_ignore = bool(mask & MASK_YAW_RATE_IGNORE)
-        if not acc_ignore:
-            self.stats.targets_dropped += 1
-            self.statustext(mavlink2.MAV_SEVERITY_INFO,
-                            "Ignoring SET_POSITION_TARGET_LOCAL_NED; set ACC_IGNORE in mask")
-            return
-        values = ([] if pos_ignore else [msg.x, msg.y]) + ([] if vel_ignore else [msg.vx, msg.vy]) \
-            + ([] if yaw_ignore else [msg.yaw]) + ([] if yaw_rate_ignore else [msg.yaw_rate])
-        if not all(math.isfinite(v) for v in values):
-            # A corrupt setpoint: hold station rather than keep the old target.
-            self.stats.targets_dropped += 1
-            self._warn.warn(now_s, "sysid %d: non-finite SET_POSITION_TARGET_LOCAL_NED, holding station",
-                            self.sysid)
-            self._start_loiter()
-            return
-        nav = self._nav
-        body = msg.coordinate_frame in _BODY_FRAMES
-        if not pos_ignore:
-            self.stats.targets_accepted += 1
-            self._set_destination(msg.coordinate_frame, msg.x, msg.y, nav)
-            return
-        yaw_offset = nav.yaw_rad if body else 0.0
-        speed = 0.0
-        if not vel_ignore:
-            speed = min(math.hypot(msg.vx, msg.vy), self.params.wp_speed_m_s)
-            if (not yaw_ignore or not yaw_rate_ignore) and msg.vx < 0.0:
-                speed = -speed  # ArduPilot's reverse; the hull clamps it to zero
-        # (velocity used, yaw used, yaw rate used) -> target, as ArduPilot's
-        # handle_set_position_target_local_ned; other combinations are ignored.
-        used = (not vel_ignore, not yaw_ignore, not yaw_rate_ignore)
-        if used in ((True, False, False), (True, True, False), (False, True, False)):
-            heading = msg.yaw if not yaw_ignore else math.atan2(msg.vy, msg.vx)
-            self._set_heading_and_speed(heading + yaw_offset, speed, now_s)
-        elif used in ((True, False, True), (False, False, True)):
-            self._set_turn_rate_and_speed(msg.yaw_rate, speed, now_s)
-        else:
-            self.stats.targets_ignored += 1
-            return
-        self.stats.targets_accepted += 1
-
-    def _set_turn_rate_and_speed(self, yaw_rate_rad_s: float, speed_m_s: float, now_s: float) -> None:
+    def set_turn_rate_and_speed(self, yaw_rate_rad_s: float, speed_m_s: float, now_s: float) -> None:
         self.submode = Submode.TURN_RATE_AND_SPEED
         self._target_time_s = now_s
         self._target_yaw_rate_rad_s = yaw_rate_rad_s
         self._target_speed_m_s = speed_m_s
 
-    def _set_heading_and_speed(self, heading_rad: float, speed_m_s: float, now_s: float) -> None:
+    def set_heading_and_speed(self, heading_rad: float, speed_m_s: float, now_s: float) -> None:
         self.submode = Submode.HEADING_AND_SPEED
         self._target_time_s = now_s
         self._target_heading_rad = wrap_pi(heading_rad)
         self._target_speed_m_s = speed_m_s
 
-    def _set_destination(self, frame: int, x_m: float, y_m: float, nav: NavSolution) -> None:
+    @property
+    def nav(self) -> NavSolution:
+        """The newest navigation solution (from :meth:`control` or :meth:`outgoing`)."""
+        return self._nav
+
+    def warn(self, now_s: float, fmt: str, *args: object) -> None:
+        """A rate-limited warning (a flood of bad input must not flood the log)."""
+        self._warn.warn(now_s, fmt, *args)
+
+    def set_destination(self, frame: int, x_m: float, y_m: float, nav: NavSolution) -> None:
         if frame == mavlink2.MAV_FRAME_LOCAL_NED:
             self._destination = (x_m, y_m)  # relative to the EKF origin
         elif frame == mavlink2.MAV_FRAME_LOCAL_OFFSET_NED:
@@ -463,7 +427,7 @@ class VehicleServer:
         self._target_speed_m_s = 0.0
         self._target_yaw_rate_rad_s = 0.0
 
-    def _start_loiter(self) -> None:
+    def start_loiter(self) -> None:
         """Hold station at the point where braking at max decel would stop the hull."""
         nav = self._nav
         v = max(nav.speed_m_s, 0.0)
@@ -490,37 +454,31 @@ class VehicleServer:
     def _mode_command(self, now_s: float, nav: NavSolution) -> HullCommand:
         if not self.armed:
             return MOTORS_OFF  # disarmed: no thrust
-        if self.mode in (Mode.GUIDED, Mode.RTL):
+        if self.mode in (Mode.GUIDED, Mode.RTL, Mode.AUTO):
             return self._submodes[self.submode](now_s, nav)
         if self.mode == Mode.LOITER:
             return self._loiter_update(now_s, nav)
         return MOTORS_OFF  # HOLD (motors off, the boat drifts); MANUAL with no RC input
 
     def _gcs_failsafe_check(self, now_s: float) -> None:
-        """ArduPilot Rover's GCS failsafe: no heartbeat from SYSID_MYGCS for FS_GCS_TIMEOUT, then for FS_TIMEOUT
-        more, then FS_ACTION (not in RTL or HOLD; never before the GCS was first heard)."""
         p = self.params
-        lost = p.fs_gcs_enable != 0 and self.last_gcs_heartbeat_s is not None \
-            and now_s - self.last_gcs_heartbeat_s >= p.fs_gcs_timeout_s
-        if not lost:
-            if self.failsafe_triggered:
-                self.statustext(mavlink2.MAV_SEVERITY_INFO, "GCS Failsafe Cleared")
-            self.failsafe_triggered = False
-            self._gcs_lost_since_s = None
-            return
-        if self._gcs_lost_since_s is None:
-            self._gcs_lost_since_s = now_s
-        if self.failsafe_triggered or now_s - self._gcs_lost_since_s <= p.fs_timeout_s \
-                or self.mode in (Mode.RTL, Mode.HOLD):
-            return
-        self.failsafe_triggered = True
-        self.statustext(mavlink2.MAV_SEVERITY_WARNING, "GCS Failsafe")
-        action = FailsafeAction(p.fs_action)
-        if action == FailsafeAction.TERMINATE:
-            self.arm(False, now_s)
-        for mode in FAILSAFE_MODES[action]:
-            if self.set_mode(mode, now_s):
-                break
+        self._gcs_fs, event = gcs_failsafe_step(self._gcs_fs, now_s, self.last_gcs_heartbeat_s, p.fs_gcs_enable,
+                                                p.fs_gcs_timeout_s, p.fs_timeout_s, self.mode)
+        if event == "cleared":
+            self.statustext(mavlink2.MAV_SEVERITY_INFO, "GCS Failsafe Cleared")
+        elif event:
+            self.statustext(mavlink2.MAV_SEVERITY_WARNING, "GCS Failsafe")
+            if event == "continue_auto":
+                self.statustext(mavlink2.MAV_SEVERITY_WARNING, "Failsafe - Continuing Auto Mode")
+                return
+            action = FailsafeAction(p.fs_action)
+            if action == FailsafeAction.TERMINATE:
+                self.arm(False, now_s)
+            next((m for m in FAILSAFE_MODES[action] if self.set_mode(m, now_s)), None)
+
+    @property
+    def failsafe_triggered(self) -> bool:
+        return self._gcs_fs.triggered
 
     def _check_timeout(self, now_s: float) -> bool:
         """ArduPilot's guided timeout; True (and loiter started) when the target is stale."""
@@ -528,7 +486,7 @@ class VehicleServer:
             self.stats.guided_timeouts += 1
             self.statustext(mavlink2.MAV_SEVERITY_WARNING,
                             f"target not received last {self.params.guid_timeout_s:.1f} secs, stopping")
-            self._start_loiter()
+            self.start_loiter()
             return True
         return False
 
@@ -546,16 +504,31 @@ class VehicleServer:
         dn, de = self._destination[0] - nav.x_m, self._destination[1] - nav.y_m
         dist_m = math.hypot(dn, de)
         if dist_m <= self.params.wp_radius_m:
-            # Boats loiter at the destination (ArduPilot ModeGuided / ModeRTL), and say so.
-            if self.mode == Mode.RTL:
-                self.statustext(mavlink2.MAV_SEVERITY_INFO, "Reached destination")
-            else:
-                self._outbox.append(mavlink2.MAVLink_mission_item_reached_message(0))
-            self._start_loiter()
-            return self._loiter_update(now_s, nav)
+            return self._arrived(now_s, nav)
         # Arrive at a speed the hull can brake from within the remaining distance.
         speed = min(self._desired_speed_m_s, math.sqrt(2.0 * self.hull.max_decel_m_s2 * dist_m))
         return self._drive_toward(math.atan2(de, dn), speed, nav)
+
+    def _arrived(self, now_s: float, nav: NavSolution) -> HullCommand:
+        """At the destination: AUTO goes on to the next item; boats loiter (ArduPilot ModeGuided, ModeRTL)."""
+        if self.mode == Mode.AUTO:
+            m = self.mission
+            self._outbox.append(mavlink2.MAVLink_mission_item_reached_message(m.current))
+            if m.current < len(m.items):
+                m.current += 1
+                self._outbox.append(mission.mission_current(self, now_s, nav))
+                self.mission_changed(now_s)
+                return self._submodes[self.submode](now_s, nav)
+            self.statustext(mavlink2.MAV_SEVERITY_INFO, "Mission Complete")
+            if self.params.mis_done_behave == 0:       # MIS_DONE_BEHAVE 0: hold (zero speed), 1: loiter
+                self.submode = Submode.STOP
+                return STOP
+        elif self.mode == Mode.RTL:
+            self.statustext(mavlink2.MAV_SEVERITY_INFO, "Reached destination")
+        else:
+            self._outbox.append(mavlink2.MAVLink_mission_item_reached_message(0))
+        self.start_loiter()
+        return self._loiter_update(now_s, nav)
 
     def _loiter_update(self, now_s: float, nav: NavSolution) -> HullCommand:
         cmd, self._loiter_returning = guidance.loiter(self._loiter_point, self._loiter_returning, nav,

@@ -36,8 +36,9 @@ BATTERY_LOW_FRACTION = 0.2            # SYS_STATUS battery bit unhealthy below t
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | int(mavlink2.FIRMWARE_VERSION_TYPE_DEV)
 FLIGHT_CUSTOM_VERSION = b"usvsim\x00\x00"   # where ArduPilot puts its git hash
 # What usv-sim does as ArduPilot Rover does (GCS_MAVLINK_Rover::capabilities and the common ones);
-# no mission, fence, rally or FTP protocol, so not their bits.
+# no fence, rally or FTP protocol, so not their bits.
 CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 

@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sim_vehicle import battery, cli, params, telemetry
 from sim_vehicle.hull import HullParams
+from sim_vehicle.modes import GcsFailsafe, gcs_failsafe_step
 from sim_vehicle.server import Mode, ServerParams
 from tests.test_sim_vehicle_link import GCS_SYSID, ORIGIN, Bench, set_target
 
@@ -200,7 +201,8 @@ def test_autopilot_version_on_request(command: int, p1: float, expect: int) -> N
                     mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
                     mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED):
             assert caps & bit
-        assert not caps & mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT    # no mission protocol here
+        assert caps & mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        assert not caps & mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE   # no fence protocol here
         assert versions[0].flight_sw_version >> 24 == 4
 
 
@@ -362,3 +364,86 @@ def test_gcs_failsafe_off_by_default_and_never_before_the_gcs_is_heard() -> None
             heartbeat_from(b, GCS_SYSID)
         b.run(20.0)
         assert b.server.mode == Mode.GUIDED and not b.server.failsafe_triggered
+
+
+# -------------------------------------------------------------- mission
+def upload(b: Bench, points_ne: list[tuple[float, float]], command: int = mavlink2.MAV_CMD_NAV_WAYPOINT) -> Any:
+    """The GCS side of a mission upload (home + points), answering each MISSION_REQUEST_INT; the MISSION_ACK."""
+    items = [ORIGIN.to_global(0.0, 0.0)] + [ORIGIN.to_global(n, e) for n, e in points_ne]
+    n_ack = len(b.link.of_type("MISSION_ACK"))
+    b.link.gcs_send(mavlink2.MAVLink_mission_count_message(1, 1, len(items), 0))
+    for _ in range(3 * len(items)):
+        b.tick()
+        if len(b.link.of_type("MISSION_ACK")) > n_ack:
+            return b.link.of_type("MISSION_ACK")[-1]
+        seq = b.link.of_type("MISSION_REQUEST_INT")[-1].seq
+        lat, lon = items[seq]
+        b.link.gcs_send(mavlink2.MAVLink_mission_item_int_message(
+            1, 1, seq, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command if seq else mavlink2.MAV_CMD_NAV_WAYPOINT,
+            0, 1, 0, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0.0, 0))
+    raise AssertionError("no MISSION_ACK")
+
+
+def test_mission_upload_download_and_auto() -> None:
+    b = Bench()
+    assert b.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == OK
+    assert b.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.AUTO) == mavlink2.MAV_RESULT_FAILED   # no mission
+    assert "No mission, cannot enter AUTO" in b.link.texts()
+    points = [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0)]
+    assert upload(b, points).type == mavlink2.MAV_MISSION_ACCEPTED
+    b.link.gcs_send(mavlink2.MAVLink_mission_request_list_message(1, 1, 0))
+    b.link.gcs_send(mavlink2.MAVLink_mission_request_int_message(1, 1, 2, 0))
+    b.tick()
+    assert b.link.of_type("MISSION_COUNT")[-1].count == 4                      # home + 3, as ArduPilot
+    item = b.link.of_type("MISSION_ITEM_INT")[-1]
+    lat, lon = ORIGIN.to_global(20.0, 20.0)
+    assert (item.seq, item.x, item.y, item.command) == (2, round(lat * 1e7), round(lon * 1e7), 16)
+    assert b.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.AUTO) == OK
+    visited = []
+
+    def watch() -> None:
+        reached = b.link.of_type("MISSION_ITEM_REACHED")
+        if reached and (not visited or visited[-1][0] != reached[-1].seq):
+            visited.append((reached[-1].seq, xy(b)))
+    b.run(120.0, each=watch)
+    assert [seq for seq, _ in visited] == [1, 2, 3]
+    for (seq, (x, y)), (n, e) in zip(visited, points):
+        assert math.hypot(x - n, y - e) <= ServerParams().wp_radius_m + 0.1
+    assert "Mission Complete" in b.link.texts() and b.server.mode == Mode.AUTO
+    assert b.state.speed_m_s < 0.01                                             # MIS_DONE_BEHAVE 0: stopped
+    assert [m.seq for m in b.link.of_type("MISSION_CURRENT")][-1] == 3
+
+
+def test_mission_refusals_keep_the_old_mission() -> None:
+    b = Bench()
+    assert upload(b, [(10.0, 0.0)]).type == mavlink2.MAV_MISSION_ACCEPTED
+    assert upload(b, [(5.0, 5.0)], command=mavlink2.MAV_CMD_NAV_LOITER_UNLIM).type == \
+        mavlink2.MAV_MISSION_UNSUPPORTED
+    assert b.server.mission.count == 2
+    b.link.gcs_send(mavlink2.MAVLink_mission_request_list_message(1, 1, mavlink2.MAV_MISSION_TYPE_FENCE))
+    b.link.gcs_send(mavlink2.MAVLink_mission_request_int_message(1, 1, 9, 0))
+    b.tick()
+    assert [a.type for a in b.link.of_type("MISSION_ACK")[-2:]] == [mavlink2.MAV_MISSION_UNSUPPORTED,
+                                                                   mavlink2.MAV_MISSION_INVALID_SEQUENCE]
+    b.link.gcs_send(mavlink2.MAVLink_mission_clear_all_message(1, 1, 0))
+    b.tick()
+    assert b.server.mission.count == 1 and b.link.of_type("MISSION_ACK")[-1].type == mavlink2.MAV_MISSION_ACCEPTED
+
+
+# ------------------------------------------------- the failsafe decision
+@pytest.mark.parametrize("fs, now, last_hb, enable, mode, expect", [
+    (GcsFailsafe(), 10.0, None, 1, Mode.GUIDED, (GcsFailsafe(), "")),               # never heard: never
+    (GcsFailsafe(), 10.0, 0.0, 0, Mode.GUIDED, (GcsFailsafe(), "")),                # disabled
+    (GcsFailsafe(), 4.0, 0.0, 1, Mode.GUIDED, (GcsFailsafe(), "")),                 # within FS_GCS_TIMEOUT
+    (GcsFailsafe(), 5.0, 0.0, 1, Mode.GUIDED, (GcsFailsafe(5.0), "")),              # lost, FS_TIMEOUT running
+    (GcsFailsafe(5.0), 6.5, 0.0, 1, Mode.GUIDED, (GcsFailsafe(5.0), "")),
+    (GcsFailsafe(5.0), 6.6, 0.0, 1, Mode.GUIDED, (GcsFailsafe(5.0, True), "triggered")),
+    (GcsFailsafe(5.0), 6.6, 0.0, 1, Mode.HOLD, (GcsFailsafe(5.0), "")),             # not in HOLD or RTL
+    (GcsFailsafe(5.0), 6.6, 0.0, 1, Mode.RTL, (GcsFailsafe(5.0), "")),
+    (GcsFailsafe(5.0), 6.6, 0.0, 2, Mode.AUTO, (GcsFailsafe(5.0, True), "continue_auto")),
+    (GcsFailsafe(5.0, True), 9.0, 0.0, 1, Mode.HOLD, (GcsFailsafe(5.0, True), "")),  # once
+    (GcsFailsafe(5.0, True), 9.0, 8.5, 1, Mode.HOLD, (GcsFailsafe(), "cleared")),
+])
+def test_gcs_failsafe_step(fs: GcsFailsafe, now: float, last_hb: float | None, enable: int, mode: Mode,
+                           expect: tuple[GcsFailsafe, str]) -> None:
+    assert gcs_failsafe_step(fs, now, last_hb, enable, 5.0, 1.5, mode) == expect
