@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim_vehicle import battery, sensors
+from sim_vehicle import battery, mission, sensors
 from sim_vehicle.link import Message
 from sim_vehicle.modes import AUTOPILOT_MODES, MANUAL_INPUT_MODES, POSITION_MODES, Mode
 
@@ -222,6 +222,7 @@ BUILDERS: dict[int, Builder] = {
     mavlink2.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
     mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: mission.mission_current,
 }
 # Sent only when asked (REQUEST_MESSAGE, GET_HOME_POSITION, REQUEST_AUTOPILOT_CAPABILITIES).
 ON_REQUEST: dict[int, Builder] = {
@@ -230,7 +231,8 @@ ON_REQUEST: dict[int, Builder] = {
 }
 # REQUEST_DATA_STREAM groups, as ArduPilot files these messages.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
-    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT),
+    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                               mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT),
     mavlink2.MAV_DATA_STREAM_POSITION: (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                         mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     mavlink2.MAV_DATA_STREAM_EXTRA1: (mavlink2.MAVLINK_MSG_ID_ATTITUDE,),

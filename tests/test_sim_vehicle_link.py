@@ -861,6 +861,43 @@ def test_usv_sim_reposition_change_speed_rtl_battery_status_over_udp(tmp_path: P
             gcs.close()
 
 
+@pytest.mark.sitl
+def test_usv_sim_flies_an_uploaded_mission_in_auto_over_udp(tmp_path: Path) -> None:
+    """Upload two waypoints as a GCS does (answering MISSION_REQUEST_INT), download them back, drive them in AUTO."""
+    ok = mavlink2.MAV_RESULT_ACCEPTED
+    points = [(15.0, 0.0), (15.0, 15.0)]
+    items = [ORIGIN.to_global(0.0, 0.0)] + [ORIGIN.to_global(n, e) for n, e in points]
+    with running_usv_sim(tmp_path) as (proc, port):
+        gcs = Gcs(port)
+        try:
+            gcs.wait_heartbeat()
+            gcs.conn.mav.mission_count_send(1, 1, len(items), 0)
+            sent: set[int] = set()
+
+            def upload_step() -> Any:
+                for req in gcs.by_type.get("MISSION_REQUEST_INT", []):
+                    if req.seq not in sent:
+                        lat, lon = items[req.seq]
+                        gcs.conn.mav.mission_item_int_send(1, 1, req.seq, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                           mavlink2.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+                                                           round(lat * 1e7), round(lon * 1e7), 0.0, 0)
+                        sent.add(req.seq)
+                return gcs.by_type.get("MISSION_ACK")
+            assert _wait_for(gcs, upload_step, 5.0)[-1].type == mavlink2.MAV_MISSION_ACCEPTED
+            gcs.conn.mav.mission_request_list_send(1, 1, 0)
+            assert _wait_for(gcs, lambda: gcs.by_type.get("MISSION_COUNT"), 2.0)[-1].count == len(items)
+            assert gcs.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ok
+            assert gcs.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.AUTO) == ok
+            reached = _wait_for(gcs, lambda: [m.seq for m in gcs.by_type.get("MISSION_ITEM_REACHED", [])][:2] == [1, 2]
+                                and gcs.by_type["MISSION_ITEM_REACHED"], 60.0)
+            assert [m.seq for m in reached][:2] == [1, 2]
+            _wait_for(gcs, lambda: any(text == "Mission Complete" for _, text in gcs.texts), 3.0)
+            x, y, _, _ = gcs.pose()
+            assert math.hypot(x - 15.0, y - 15.0) < 3.0 and gcs.heartbeats[-1].custom_mode == Mode.AUTO
+        finally:
+            gcs.close()
+
+
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
 
 
