@@ -259,20 +259,19 @@ class ParamTable:
         spec = TABLE[index]
         value = check_value(spec, value)
         if not spec.reboot:
-            group = _GROUPS[spec.group]
-            old = self.server if spec.group == "server" else self.hull
             raw = value / spec.scale
-            is_int = info(spec).integer
-            new = dataclasses.replace(old, **{spec.field: int(raw) if is_int else raw})
+            change: dict[str, Any] = {spec.field: int(raw) if info(spec).integer else raw}
             try:
-                new.check()
+                if spec.group == "server":
+                    server = dataclasses.replace(self.server, **change)
+                    server.check()
+                    self.server = server
+                else:
+                    hull = dataclasses.replace(self.hull, **change)
+                    hull.check()
+                    self.hull = hull
             except ValueError as exc:
-                reason = str(exc).split(": ", 1)[-1]
-                raise ParamRefused(reason) from None
-            if group is ServerParams:
-                self.server = new
-            else:
-                self.hull = new
+                raise ParamRefused(str(exc).split(": ", 1)[-1]) from None
         self.stored[spec.name] = value
         return self.value(index)
 
@@ -291,7 +290,8 @@ def apply_stored(server: ServerParams, hull: HullParams, sysid: int, stored: Map
             if spec.group == "sysid":
                 table.sysid = int(value)
             elif spec.reboot:
-                table.hull = dataclasses.replace(table.hull, **{spec.field: int(value / spec.scale)})
+                seed: dict[str, Any] = {spec.field: int(value / spec.scale)}
+                table.hull = dataclasses.replace(table.hull, **seed)
             else:
                 table.set(index, value)
         except ParamRefused as exc:
