@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import pytest
 from numpy.testing import assert_allclose
@@ -135,8 +135,12 @@ def test_param_set_applies_live_to_the_hull_and_the_loops() -> None:
 
 def test_param_set_reports_cruise_throttle_in_percent_and_stores_it() -> None:
     saved: list[dict[str, float]] = []
+
+    def store(stored: Mapping[str, float]) -> bool:
+        saved.append(dict(stored))
+        return True
     b = Bench()
-    b.server.param_store = lambda stored: saved.append(dict(stored)) is None
+    b.server.param_store = store
     assert param_set(b, "CRUISE_THROTTLE", 50.0).param_value == 50.0
     assert b.server.hull.cruise_throttle == pytest.approx(0.5)
     assert param_set(b, "SYSID_THISMAV", 7).param_value == 7.0
@@ -399,7 +403,7 @@ def test_mission_upload_download_and_auto() -> None:
     lat, lon = ORIGIN.to_global(20.0, 20.0)
     assert (item.seq, item.x, item.y, item.command) == (2, round(lat * 1e7), round(lon * 1e7), 16)
     assert b.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.AUTO) == OK
-    visited = []
+    visited: list[tuple[int, tuple[float, float]]] = []
 
     def watch() -> None:
         reached = b.link.of_type("MISSION_ITEM_REACHED")

@@ -32,6 +32,7 @@ from sim_vehicle import cli, params
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams, HullState, step
 from sim_vehicle.link import Link
+from sim_vehicle.plant import OtterHull
 from sim_vehicle.server import MSG_GLOBAL_POSITION_INT, Mode, ServerParams, VehicleServer
 from sim_vehicle.vehicle import SimVehicle
 
@@ -142,7 +143,7 @@ class Bench:
         assert self.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink2.MAV_RESULT_ACCEPTED
 
     @property
-    def state(self) -> HullState:
+    def state(self) -> HullState | OtterHull:
         return self.vehicle.state
 
 
@@ -205,6 +206,7 @@ def test_speed_and_turn_rate_drive_the_hull_like_step() -> None:
     b = Bench()
     b.guided_armed()
     start = b.state
+    assert isinstance(start, HullState)             # the unicycle
     b.run(5.0, each=lambda: b.link.gcs_send(set_target(1.2, 0.25)))
     # The same commands applied directly to the physics give the same hull.
     ref = start
