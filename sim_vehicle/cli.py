@@ -6,6 +6,10 @@ line per hull on stdout, for launchers and tests to parse::
 
     usv-sim instance 0 sysid 1 link udpin:127.0.0.1:40123
 
+Parameters set from a GCS (PARAM_SET) are kept in ``--params-file`` (ArduPilot
+``.parm`` text), read again at the next start over the ``--config`` values, as
+ArduPilot keeps its eeprom over its defaults.
+
 Exit codes: 0 done (duration reached, SIGINT or SIGTERM), 1 failure (e.g. a
 port that cannot be bound), 2 bad usage or a refused config file.
 """

@@ -23,8 +23,9 @@ Rover/mode_guided.cpp, mode_loiter.cpp, mode_rtl.cpp, failsafe.cpp,
 libraries/GCS_MAVLink):
 
 * boots in MANUAL (``INITIAL_MODE`` default 0); simulated modes are MANUAL 0,
-  HOLD 4, LOITER 5, RTL 11, GUIDED 15 (another mode number is refused with
-  FAILED, as ArduPilot answers a mode it cannot enter);
+  HOLD 4, LOITER 5, AUTO 10 (with a mission, :mod:`sim_vehicle.mission`), RTL
+  11, GUIDED 15 (another mode number is refused with FAILED, as ArduPilot
+  answers a mode it cannot enter);
 * entering GUIDED or LOITER, arming in them, a guided timeout and reaching a
   GUIDED destination or home in RTL all start the boat's loiter: hold station
   at the stopping point within LOIT_RADIUS, driving back when pushed out, bow
