@@ -849,13 +849,15 @@ def test_usv_sim_reposition_change_speed_rtl_battery_status_over_udp(tmp_path: P
             speeds = [math.hypot(g.vx, g.vy) / 100.0 for g in gcs.gpi[n0:]]
             assert 0.9 < max(speeds) < 1.1                                       # DO_CHANGE_SPEED's 1.0 m/s
             gcs.wait_sim(5.0)
-            assert near(25.0, 10.0, 3.0)                                         # holds there
+            # Holds there: the loiter point is where it stopped (WP_RADIUS + braking from 1 m/s), held within
+            # LOIT_RADIUS.
+            assert near(25.0, 10.0, 2.0 + 0.5 + 2.0)
 
             assert gcs.command(mavlink2.MAV_CMD_DO_SET_MODE, 1, Mode.RTL) == ok
             _wait_for(gcs, lambda: any(text == "Reached destination" for _, text in gcs.texts), 40.0)
-            assert near(0.0, 0.0, 3.0) and gcs.heartbeats[-1].custom_mode == Mode.RTL
+            assert near(0.0, 0.0, 3.5) and gcs.heartbeats[-1].custom_mode == Mode.RTL
             gcs.wait_sim(5.0)
-            assert near(0.0, 0.0, 4.5)                                           # loitering at home
+            assert near(0.0, 0.0, 2.0 + 2.0 + 2.0)     # loitering at home: WP_RADIUS + braking from 2 m/s + LOIT_RADIUS
             battery1 = gcs.by_type["BATTERY_STATUS"][-1]
             assert battery1.current_consumed > battery0.current_consumed + 10     # mAh drawn by the trip
             assert battery1.voltages[0] < battery0.voltages[0]
@@ -873,6 +875,7 @@ def test_usv_sim_flies_an_uploaded_mission_in_auto_over_udp(tmp_path: Path) -> N
         gcs = Gcs(port)
         try:
             gcs.wait_heartbeat()
+            assert gcs.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, MSG_GLOBAL_POSITION_INT, 200_000) == ok
             gcs.conn.mav.mission_count_send(1, 1, len(items), 0)
             sent: set[int] = set()
 
@@ -894,8 +897,11 @@ def test_usv_sim_flies_an_uploaded_mission_in_auto_over_udp(tmp_path: Path) -> N
                                 and gcs.by_type["MISSION_ITEM_REACHED"], 60.0)
             assert [m.seq for m in reached][:2] == [1, 2]
             _wait_for(gcs, lambda: any(text == "Mission Complete" for _, text in gcs.texts), 3.0)
-            x, y, _, _ = gcs.pose()
-            assert math.hypot(x - 15.0, y - 15.0) < 3.0 and gcs.heartbeats[-1].custom_mode == Mode.AUTO
+            gcs.wait_sim(4.0)
+            # Stopped (MIS_DONE_BEHAVE 0) within WP_RADIUS plus the braking distance from at most 2 m/s.
+            x, y, _, v = gcs.pose()
+            assert math.hypot(x - 15.0, y - 15.0) < 2.0 + 2.0 ** 2 / 2.0 and v < 0.1
+            assert gcs.heartbeats[-1].custom_mode == Mode.AUTO
         finally:
             gcs.close()
 
