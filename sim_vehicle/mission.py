@@ -18,6 +18,7 @@ them (degE7) and turned into the local frame by the server.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -110,6 +111,10 @@ class Mission:
         if msg.seq > 0 and (msg.command != NAV_WAYPOINT or msg.frame not in _GLOBAL_FRAMES):
             self.upload = None
             return [self._ack(msg, mavlink2.MAV_MISSION_UNSUPPORTED)]
+        if not (abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000):
+            self.upload = None
+            return [self._ack(msg, mavlink2.MAV_MISSION_INVALID_PARAM5_X if abs(lat_e7) > 900_000_000
+                              else mavlink2.MAV_MISSION_INVALID_PARAM6_Y)]
         up.items.append(Waypoint(lat_e7, lon_e7, float(msg.z)))
         if len(up.items) < up.count:
             return [self._request(len(up.items))]
@@ -148,7 +153,9 @@ def on_message(srv: VehicleServer, msg: Any, now_s: float) -> None:
     elif mtype == "MISSION_ITEM_INT":
         replies = m.on_item(msg, int(msg.x), int(msg.y))
     elif mtype == "MISSION_ITEM":
-        replies = m.on_item(msg, int(round(msg.x * 1e7)), int(round(msg.y * 1e7)))
+        finite = math.isfinite(msg.x) and math.isfinite(msg.y)
+        # A non-finite float position is no position: refused as out of range.
+        replies = m.on_item(msg, int(round(msg.x * 1e7)) if finite else 2**31, int(round(msg.y * 1e7)) if finite else 0)
     elif mtype == "MISSION_CLEAR_ALL":
         m.clear()
         replies = [Mission._ack(msg, mavlink2.MAV_MISSION_ACCEPTED)]

@@ -424,6 +424,12 @@ def test_mission_refusals_keep_the_old_mission() -> None:
     assert upload(b, [(5.0, 5.0)], command=mavlink2.MAV_CMD_NAV_LOITER_UNLIM).type == \
         mavlink2.MAV_MISSION_UNSUPPORTED
     assert b.server.mission.count == 2
+    b.link.gcs_send(mavlink2.MAVLink_mission_count_message(1, 1, 2, 0))
+    b.tick()
+    b.link.gcs_send(mavlink2.MAVLink_mission_item_message(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, math.nan, 0.0, 0.0, 0))
+    b.tick()
+    assert b.link.of_type("MISSION_ACK")[-1].type == mavlink2.MAV_MISSION_INVALID_PARAM5_X
+    assert b.server.mission.count == 2 and b.server.stats.handler_errors == 0
     b.link.gcs_send(mavlink2.MAVLink_mission_request_list_message(1, 1, mavlink2.MAV_MISSION_TYPE_FENCE))
     b.link.gcs_send(mavlink2.MAVLink_mission_request_int_message(1, 1, 9, 0))
     b.tick()
