@@ -29,6 +29,26 @@ from usv_common.messages import Health, MissionState, ShapeAnnouncement
 SCALE_RATE_EPS = 1e-6
 
 
+def _state_times(rows: list[tuple[float, Any]], to_sim: Any) -> np.ndarray:
+    """Simulated times of one vessel's states (as logged, unsorted).
+
+    Each state is placed at the time the vessel measured it: its own clock plus an
+    offset, the smallest-latency (5th percentile) difference to when the ground
+    station received it, so the ground station's receive jitter does not show up
+    as formation error.
+    """
+    if not rows:
+        return np.zeros(0)
+    rx = np.array([to_sim(w) for w, _ in rows])
+    own = np.array([m.time_usec * 1e-6 for _, m in rows])
+    sessions = np.split(np.arange(len(rows)), np.flatnonzero(np.diff(own) < 0.0) + 1)  # process restarts
+    tv = rx.copy()
+    for seg in sessions:
+        if len(seg) >= 5:
+            tv[seg] = own[seg] + np.percentile(rx[seg] - own[seg], 5)
+    return tv
+
+
 def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
     """A RunRecord rebuilt from the tlog of a mission of scenario sc."""
     n = sc.vessels
@@ -71,7 +91,14 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
     t0 = sim_s[running[0]]
     t_end = sim_s[running[-1]]
     rate = sc.params.link.state_rate_hz
-    grid = np.arange(0.0, t_end - t0 + 1e-9, 1.0 / rate)
+    per_vessel = [_state_times(rows, to_sim) for rows in states]
+    if all(tv.size for tv in per_vessel):
+        # the grid ends where every vessel's states still cover it: states are interpolated, never
+        # extrapolated, so a grid point after a vessel's last state would be NaN (up to one state period
+        # before the last broadcast) and turn the steady-window statistics into nan
+        t_end = min(t_end, min(float(tv[-1]) for tv in per_vessel))
+    grid = np.arange(0.0, max(0.0, t_end - t0) + 1e-9, 1.0 / rate)
+    grid = grid[grid + t0 <= t_end]
     T = len(grid)
 
     def interp(times: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -103,16 +130,7 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
         rows = states[v]
         if not rows:
             raise ValueError(f"{path}: no USV_STATE of vessel {v}")
-        # place each state at the time the vessel measured it: its own clock plus an offset, the
-        # smallest-latency (5th percentile) difference to when the ground station received it, so the
-        # ground station's receive jitter does not show up as formation error
-        rx = np.array([to_sim(w) for w, _ in rows])
-        own = np.array([m.time_usec * 1e-6 for _, m in rows])
-        sessions = np.split(np.arange(len(rows)), np.flatnonzero(np.diff(own) < 0.0) + 1)  # process restarts
-        tv = rx.copy()
-        for seg in sessions:
-            if len(seg) >= 5:
-                tv[seg] = own[seg] + np.percentile(rx[seg] - own[seg], 5)
+        tv = per_vessel[v]
         order = np.argsort(tv, kind="stable")
         rows = [rows[k] for k in order]
         tv = tv[order]
@@ -120,6 +138,9 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
                           m.cmd_speed, m.cmd_yaw_rate, m.health) for _, m in rows], dtype=float)
         h = hold(tv, vals)
         p = interp(tv, vals[:, 0:6])
+        # between a state with a structure point and the next without (the mission just ended), the
+        # interpolation is NaN: the latest state the vessel reported holds there instead
+        p = np.where(np.isnan(p) & np.isfinite(h[:, 0:6]), h[:, 0:6], p)
         hull[:, v], leader[:, v], target[:, v] = p[:, 0:2], p[:, 2:4], p[:, 4:6]
         yaw[:, v] = h[:, 6]
         cmd[:, v] = h[:, 7:9]
