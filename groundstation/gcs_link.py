@@ -30,6 +30,7 @@ from typing import Any, Iterable
 
 from onboard.inbox import GCS_TO_VEHICLE
 from usv_common.errors import ConfigError
+from usv_common.mavlink.codec import PackCounters, pack_fitted, pack_with_seq
 from usv_common.mavlink.fleet_link import Addr, FleetSocket
 from usv_common.mavlink.signing import enable_signing
 from usv_common.ratelimit import RateLimitedLog
@@ -91,6 +92,8 @@ class GcsLink:
         self.forwarded = 0
         self.tx_errors = 0
         self._signers: dict[tuple[int, int], Any] = {}
+        self._renumbered: dict[tuple[int, int], Any] = {}
+        self._pack_counters = PackCounters()
         self._warn = RateLimitedLog(log)
 
     @property
@@ -134,13 +137,16 @@ class GcsLink:
         return out
 
     def forward(self, msg: Any, raw: bytes) -> None:
-        """A vessel autopilot's message to the GCS: as received, or re-signed with the GCS key."""
+        """A vessel autopilot's message to the GCS: as received, or re-signed with the GCS key.
+
+        Either way it keeps its source's sequence number, so the GCS counts that source's losses.
+        """
         if self.sock.remote is None:
             return
         data = raw
         if self._key is not None:
             try:
-                data = bytes(msg.pack(self._signer(msg.get_srcSystem(), msg.get_srcComponent())))
+                data = pack_with_seq(msg, self._signer(self._signers, msg), msg.get_seq())
             except (struct.error, ValueError, TypeError, OverflowError) as exc:
                 self.tx_errors += 1
                 log.debug("GCS re-signing %s: %r", msg.get_type(), exc)
@@ -148,16 +154,32 @@ class GcsLink:
         self.sock.send(data)
         self.forwarded += 1
 
-    def _signer(self, sysid: int, compid: int) -> Any:
-        # one signing MAVLink object per source stream, so each stream's sequence numbers are its own
-        mav = self._signers.get((sysid, compid))
+    def forward_subset(self, msg: Any) -> None:
+        """One message of a source whose other messages do not go to the GCS (an onboard computer's STATUSTEXT).
+
+        Re-numbered in a stream of its own per source: with the source's own sequence the GCS would count
+        every packet it was never meant to see (the vessel's fleet traffic) as lost.
+        """
+        if self.sock.remote is None:
+            return
+        data = pack_fitted(msg, self._signer(self._renumbered, msg), self._pack_counters)
+        if not data:
+            self.tx_errors += 1
+            return
+        self.sock.send(data)
+        self.forwarded += 1
+
+    def _signer(self, table: dict[tuple[int, int], Any], msg: Any) -> Any:
+        # one MAVLink object per source (signing with the GCS key if there is one)
+        key = (msg.get_srcSystem(), msg.get_srcComponent())
+        mav = table.get(key)
         if mav is None:
-            if len(self._signers) >= MAX_SIGNERS:
-                self._signers.pop(next(iter(self._signers)))
-            assert self._key is not None
-            mav = self.sock.mod.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-            enable_signing(mav, self._key, self.sock.link_id)
-            self._signers[(sysid, compid)] = mav
+            if len(table) >= MAX_SIGNERS:
+                table.pop(next(iter(table)))
+            mav = self.sock.mod.MAVLink(None, srcSystem=key[0], srcComponent=key[1])
+            if self._key is not None:
+                enable_signing(mav, self._key, self.sock.link_id)
+            table[key] = mav
         return mav
 
     def close(self) -> None:

@@ -34,7 +34,7 @@ from onboard.vehicle import COMPANION_COMPONENT
 from usv_common.clock import Clock
 from usv_common.errors import FormationError, UsvError
 from usv_common.geo import Origin
-from usv_common.mavlink.codec import FleetCodec, decode_state
+from usv_common.mavlink.codec import FleetCodec, decode_state, pack_with_seq
 from usv_common.mavlink.fleet_link import Addr, FleetSocket
 from usv_common.mavlink.tlog import TlogWriter
 from usv_common.messages import Health, MissionState, StructureBroadcast, VesselState
@@ -51,6 +51,7 @@ CHECKPOINT_PERIOD_S = 1.0
 VERSION_MAX = 65535            # USV_SHAPE.version is a uint16
 VERSION_RESUME_GAP = 64        # more than the shape changes between two checkpoints (1 s apart)
 VERSION_HEADROOM = 4096        # shape changes a run may still make after its first version
+MAX_REQUESTERS = 16            # GCS components whose requests the ground station speaks for on the fleet link
 
 
 def starting_version(random_draw: int, checkpoint_version: int | None) -> int:
@@ -131,6 +132,7 @@ class GroundStation:
         self.control = control
         # a bare socket gets the default admission rules (GCS endpoint, system ids 255/254)
         self.gcs: GcsLink | None = GcsLink(gcs) if isinstance(gcs, FleetSocket) else gcs
+        self._requesters: dict[tuple[int, int], Any] = {}
         self._next_checkpoint = -math.inf
         self._resume_mt = 0.0
         if resume:
@@ -169,6 +171,9 @@ class GroundStation:
                 self.gcs.forward(msg, raw)     # the vessel's autopilot, as a GCS expects to see it
                 if kind != "HEARTBEAT":
                     continue
+            if self.gcs is not None and kind == "STATUSTEXT":
+                self.gcs.forward_subset(msg)   # the onboard computer's own word for the operator (a takeover)
+                continue
             if kind == "USV_STATE":
                 vs = decode_state(msg, len(self.vessels))
                 if vs is None or vs.vessel != src:
@@ -338,12 +343,27 @@ class GroundStation:
             if vl.addr is None:
                 continue
             try:
-                packet = bytes(msg.pack(self.codec.mav))
+                # under the GCS's own ids and sequence (signed with the fleet key): the autopilot answers the
+                # GCS, not the ground station or the onboard computer, and the GCS's losses stay countable
+                packet = pack_with_seq(msg, self._requester(msg.get_srcSystem(), msg.get_srcComponent()),
+                                       msg.get_seq())
             except (struct.error, ValueError, TypeError, OverflowError) as exc:
                 log.debug("GCS %s cannot be packed: %r", msg.get_type(), exc)
                 self._reject(now, f"{msg.get_type()} from the GCS: cannot be packed")
                 continue
             self.fleet.send(packet, vl.addr)
+
+    def _requester(self, sysid: int, compid: int) -> Any:
+        """The MAVLink object that speaks for one GCS component on the fleet link (signed with the fleet key)."""
+        mav = self._requesters.get((sysid, compid))
+        if mav is None:
+            if len(self._requesters) >= MAX_REQUESTERS:
+                self._requesters.pop(next(iter(self._requesters)))
+            mav = self.codec.mod.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+            if self.fleet.signed:
+                self.fleet.sign_outgoing(mav)
+            self._requesters[(sysid, compid)] = mav
+        return mav
 
     # ------------------------------------------------------------ operator commands
     def _on_command(self, m: Any, addr: Addr, now: float) -> None:

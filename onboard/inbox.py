@@ -21,14 +21,17 @@ from usv_common.ratelimit import RateLimitedLog
 log = logging.getLogger(__name__)
 
 GS_SYSID = 250            # the ground station's system id on the fleet link
-RESTART_GAP_S = 5.0
+RESTART_GAP_S = 5.0       # a broadcast this much older than the last means the ground station restarted
 # a ground control station's requests the ground station relays to one vessel's autopilot
 GCS_TO_VEHICLE = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST",
                   "PARAM_SET", "REQUEST_DATA_STREAM")
 # what the vessel relays from its autopilot for the ground control station
-VEHICLE_TO_GCS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS", "STATUSTEXT", "COMMAND_ACK",
-                  "PARAM_VALUE")
-VEHICLE_TO_GCS_ALWAYS = ("HEARTBEAT", "STATUSTEXT", "COMMAND_ACK", "PARAM_VALUE")       # a broadcast this much older than the last means the ground station restarted
+VEHICLE_TO_GCS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS", "VFR_HUD", "GPS_RAW_INT",
+                  "BATTERY_STATUS", "STATUSTEXT", "COMMAND_ACK", "PARAM_VALUE", "HOME_POSITION",
+                  "AUTOPILOT_VERSION", "MESSAGE_INTERVAL")
+# relayed whenever they come (the rest at the onboard's GCS rates): answers and the vehicle's own word
+VEHICLE_TO_GCS_ALWAYS = ("HEARTBEAT", "STATUSTEXT", "COMMAND_ACK", "PARAM_VALUE", "HOME_POSITION",
+                         "AUTOPILOT_VERSION", "MESSAGE_INTERVAL")
 
 
 class FleetInbox:
@@ -135,7 +138,9 @@ class FleetInbox:
         self.origin = origin
 
     def _on_for_vehicle(self, msg: Any, now_s: float) -> None:
-        if not self._from_gs(msg):
+        # relayed by the ground station under the requester's own ids (an operator's tool, above the
+        # ground station's system id), so the autopilot's answer is addressed to whoever asked
+        if msg.get_srcSystem() < GS_SYSID:
             self.rejected[f"{msg.get_type()}: not from the ground station"] += 1
             return
         if getattr(msg, "target_system", None) != self.vessel + 1:

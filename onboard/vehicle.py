@@ -36,7 +36,7 @@ from pymavlink import mavutil
 from onboard.node import HullFix
 from usv_common.geo import Origin
 from usv_common.mavlink import dialect
-from usv_common.mavlink.codec import PACK_ERRORS, PackCounters
+from usv_common.mavlink.codec import PACK_ERRORS, PackCounters, pack_with_seq
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
@@ -48,6 +48,7 @@ TYPE_MASK_SPEED_YAW_RATE = 1511   # use vx, vy, yaw_rate; ignore position, accel
 MAV_FRAME_BODY_NED = 8
 COMPANION_COMPONENT = 191         # MAV_COMP_ID_ONBOARD_COMPUTER
 GCS_TYPES = {6}                   # MAV_TYPE_GCS: not a vehicle
+MAX_REQUESTERS = 16               # GCS components whose requests are relayed under their own ids
 
 
 @dataclass
@@ -123,6 +124,8 @@ class VehicleLink:
         self.view = VehicleView()
         self.bad = 0
         self.rate_acks: dict[int, int] = {}
+        self._relay_mavs: dict[tuple[int, int], Any] = {}
+        self.rx_counts: Counter[int] = Counter()   # messages of the vehicle received, per message id
         self._handlers: dict[str, Callable[[Any, float], None]] = {
             "HEARTBEAT": self._on_heartbeat,
             "GLOBAL_POSITION_INT": self._on_gpi,
@@ -184,6 +187,7 @@ class VehicleLink:
                     if kind != "HEARTBEAT" or msg.type in GCS_TYPES or msg.get_srcComponent() == COMPANION_COMPONENT:
                         continue   # not locked yet: only a vehicle heartbeat names the peer
                     self._lock(self._last_addr)
+                self.rx_counts[msg.get_msgId()] += 1
                 h = self._handlers.get(kind)
                 if h is not None:
                     try:
@@ -284,6 +288,30 @@ class VehicleLink:
             self._warn.warn(time.monotonic(), "drop", "vehicle link: %s not sent: %s", msg.get_type(), exc)
         except Exception as exc:  # a dead link must not kill the loop; staleness is seen by the caller
             log.debug("vehicle send: %r", exc)
+
+    def forward(self, msg: Any) -> None:
+        """A GCS's request relayed to the autopilot under the requester's system/component id and sequence.
+
+        MAVLink routing as a router does it: the autopilot answers the requester (its COMMAND_ACK is
+        addressed to the GCS, not to this companion) and the requester's losses stay countable.
+        """
+        key = (msg.get_srcSystem(), msg.get_srcComponent())
+        mav = self._relay_mavs.get(key)
+        if mav is None:
+            if len(self._relay_mavs) >= MAX_REQUESTERS:
+                self._relay_mavs.pop(next(iter(self._relay_mavs)))
+            mav = self.mod.MAVLink(None, srcSystem=key[0], srcComponent=key[1])
+            self._relay_mavs[key] = mav
+        try:
+            buf = pack_with_seq(msg, mav, msg.get_seq())
+        except PACK_ERRORS as exc:
+            self.pack_counters.dropped += 1
+            self._warn.warn(time.monotonic(), "drop", "vehicle link: relayed %s not sent: %s", msg.get_type(), exc)
+            return
+        try:
+            self.conn.write(buf)
+        except Exception as exc:  # a dead link must not kill the loop
+            log.debug("vehicle relay send: %r", exc)
 
     def set_mode(self, mode: int) -> None:
         s, c = self._target()

@@ -127,15 +127,19 @@ def pack_fitted(msg: Any, mav: Any, counters: PackCounters, warn: RateLimitedLog
     The first attempt packs as is (no cost for ordinary traffic): a failed
     struct pack happens before pymavlink touches the sequence number or the
     signing timestamp, so retrying after clamping is safe.
+
+    Each packet sent advances mav's sequence number, as pymavlink's
+    MAVLink.send does (pack alone does not: every packet would carry seq 0
+    and a GCS would count the stream as 99 % lost).
     """
     try:
-        return bytes(msg.pack(mav))
+        return _sent(mav, bytes(msg.pack(mav)))
     except PACK_ERRORS:
         pass
     kind = msg.get_type() if hasattr(msg, "get_type") else type(msg).__name__
     try:
         fit_fields(msg)
-        buf = bytes(msg.pack(mav))
+        buf = _sent(mav, bytes(msg.pack(mav)))
     except PACK_ERRORS as exc:
         counters.dropped += 1
         if warn is not None:
@@ -146,6 +150,23 @@ def pack_fitted(msg: Any, mav: Any, counters: PackCounters, warn: RateLimitedLog
     if warn is not None:
         warn.warn(time.monotonic(), f"clamp {kind}", "%s sent with fields clamped to their types' ranges", kind)
     return buf
+
+
+def _sent(mav: Any, buf: bytes) -> bytes:
+    """buf, packed by mav, counted as sent: the next packet gets the next sequence number (mod 256)."""
+    mav.seq = (mav.seq + 1) % 256
+    return buf
+
+
+def pack_with_seq(msg: Any, mav: Any, seq: int) -> bytes:
+    """msg packed by mav (its system/component ids, its signing) with the sequence number seq.
+
+    For a packet forwarded under its source's identity: a router keeps the
+    source's sequence, so the final receiver counts the source's losses.
+    Raises what pymavlink raises for a field outside its type (the caller drops and counts).
+    """
+    mav.seq = int(seq) % 256
+    return bytes(msg.pack(mav))
 
 
 @dataclass
