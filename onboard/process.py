@@ -13,9 +13,10 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 from onboard.inbox import VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS, FleetInbox
+from onboard.relay import MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, addressed_here, guard_rate_request, slow_feeds
 from onboard.node import NodeConfig, NodeState, node_step
 from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, Authority, authority_step, operator_request, release,
                            request, wanted_mode)
@@ -29,10 +30,13 @@ from usv_common.scheduler import RateLoop
 
 log = logging.getLogger(__name__)
 
-MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE = 33, 30
 HEARTBEAT_PERIOD_S = 1.0
 MODE_RETRY_S = 1.0
 RATE_RETRY_S = 2.0
+FEED_WINDOW_S = 1.0               # telemetry rates measured over this window (s)
+FEED_NAMES = {MSG_GLOBAL_POSITION_INT: "GLOBAL_POSITION_INT", MSG_ATTITUDE: "ATTITUDE"}
+# relayed for the GCS at gcs_rate_hz (a map and an attitude display); the rest at gcs_status_rate_hz
+GCS_FAST = ("GLOBAL_POSITION_INT", "ATTITUDE")
 
 
 @dataclass
@@ -54,7 +58,8 @@ class Onboard:
     """One vessel's companion-computer process (links injected, clock injected)."""
 
     def __init__(self, cfg: NodeConfig, vehicle: VehicleLink, fleet: FleetSocket, clock: Clock,
-                 state_rate_hz: float = 5.0, telemetry_rate_hz: float = 20.0, gcs_rate_hz: float = 1.0) -> None:
+                 state_rate_hz: float = 5.0, telemetry_rate_hz: float = 20.0, gcs_rate_hz: float = 2.0,
+                 gcs_status_rate_hz: float = 0.5) -> None:
         self.cfg = cfg
         self.vehicle = vehicle
         self.fleet = fleet
@@ -67,6 +72,10 @@ class Onboard:
         self.telemetry_rate_hz = telemetry_rate_hz
         self.counters = OnboardCounters()
         self.gcs_period_s = 1.0 / gcs_rate_hz if gcs_rate_hz > 0 else math.inf
+        self.gcs_status_period_s = 1.0 / gcs_status_rate_hz if gcs_status_rate_hz > 0 else math.inf
+        self._feed_t0 = -math.inf
+        self._feed_counts: dict[int, int] = {}
+        self.feed_rates_hz: dict[int, float] = {}   # the slow feeds of the last window (message id -> Hz)
         self._next_gcs: dict[str, float] = {}
         self.relay_codec: FleetCodec | None = None   # speaks for the vehicle on the fleet link
         self._warn = RateLimitedLog(log)
@@ -101,7 +110,7 @@ class Onboard:
             asked = operator_request(req)
             if asked is not None:
                 self._operator_asked = asked
-            self.vehicle._send(req)   # a GCS's request, relayed to the autopilot under our own system id
+            self._to_vehicle(now, req)
         self.inbox.to_vehicle.clear()
         if self.inbox.release_requested:
             self.inbox.release_requested = False
@@ -194,8 +203,30 @@ class Onboard:
         except Exception as exc:  # never let a report kill the loop
             log.debug("statustext: %r", exc)
 
+    def _to_vehicle(self, now: float, req: Any) -> None:
+        """A GCS's request (relayed by the ground station) to the autopilot; the loop's own rates kept."""
+        g = guard_rate_request(req, self._kept_rates(), self.codec.mod)
+        if g.changed:
+            self._count("gcs_rate_requests_kept")
+            self._warn.warn(now, "gcs_rate", "a GCS asked to slow a feed of the control loop: relayed with "
+                            "the onboard's %.0f Hz", self.telemetry_rate_hz)
+        self.vehicle.forward(g.forward)
+        for msg_id in g.restore:
+            self.vehicle.request_interval(msg_id, self.telemetry_rate_hz)
+        if g.restore:
+            self._count("gcs_rate_requests_restored")
+            self._warn.warn(now, "gcs_stream", "a GCS's REQUEST_DATA_STREAM would slow the control loop's "
+                            "feeds: %s restored to %.0f Hz", list(g.restore), self.telemetry_rate_hz)
+
+    def _kept_rates(self) -> dict[int, float]:
+        return {MSG_GLOBAL_POSITION_INT: self.telemetry_rate_hz, MSG_ATTITUDE: self.telemetry_rate_hz}
+
     def _relay_to_gcs(self, now: float, msgs: list) -> None:
-        """Relay the autopilot's telemetry for the ground control station, rate-limited per type."""
+        """Relay the autopilot's telemetry for the ground control station, rate-limited per type.
+
+        The relayed messages are a subset of the autopilot's: the relay numbers them as a stream of its
+        own (one per source), so the GCS counts only what is lost between here and it.
+        """
         v = self.vehicle.view
         if self.gcs_period_s == math.inf or v.sysid is None:
             return
@@ -205,12 +236,19 @@ class Onboard:
                 self.fleet.sign_outgoing(self.relay_codec.mav)
         for m in msgs:
             kind = m.get_type()
-            if kind not in VEHICLE_TO_GCS or m.get_srcSystem() != v.sysid:
+            if kind not in VEHICLE_TO_GCS or m.get_srcSystem() != v.sysid or m.get_srcComponent() != v.compid:
                 continue
+            if addressed_here(m, self.codec.system_id, self.codec.component_id):
+                continue   # the autopilot's answer to this companion's own command, not the GCS's
             if kind not in VEHICLE_TO_GCS_ALWAYS:
                 if now < self._next_gcs.get(kind, -math.inf):
                     continue
-                self._next_gcs[kind] = now + self.gcs_period_s
+                period = self.gcs_period_s if kind in GCS_FAST else self.gcs_status_period_s
+                if period == math.inf:
+                    continue
+                # on a fixed schedule (no drift): the 20 Hz arrivals would stretch now + period by a tick
+                nxt = self._next_gcs.get(kind, -math.inf) + period
+                self._next_gcs[kind] = nxt if nxt > now else now + period
             # the codec clamps what exceeds its type (PX4's custom_mode > 255 is fine in HEARTBEAT's uint32,
             # not in a uint8) and drops what it cannot pack, counting both: nothing raises into the loop
             self.fleet.send(self.relay_codec.pack(m))
@@ -228,6 +266,26 @@ class Onboard:
             self._next_rates_s = now + RATE_RETRY_S
             for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE):
                 self.vehicle.request_interval(msg_id, self.telemetry_rate_hz)
+        self._check_feeds(now)
+
+    def _check_feeds(self, now: float) -> None:
+        """A feed that arrives but too slowly (e.g. 4 Hz of 20): reported, counted and asked for again."""
+        if now - self._feed_t0 < FEED_WINDOW_S:
+            return
+        counts = dict(self.vehicle.rx_counts)
+        ids = (MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE)
+        slow = slow_feeds(ids, self._feed_counts, counts, now - self._feed_t0, self.telemetry_rate_hz) \
+            if math.isfinite(self._feed_t0) else {}
+        self._feed_t0, self._feed_counts = now, counts
+        self.feed_rates_hz = slow
+        if not slow or self.vehicle.view.sysid is None:
+            return
+        self._count("feeds_slow")
+        self._warn.warn(now, "feed_slow", "vessel %d: telemetry below its %.0f Hz: %s; asking again",
+                        self.cfg.vessel, self.telemetry_rate_hz,
+                        ", ".join(f"{FEED_NAMES.get(i, i)} {hz:.1f} Hz" for i, hz in slow.items()))
+        for msg_id in slow:
+            self.vehicle.request_interval(msg_id, self.telemetry_rate_hz)
 
     def _rates_ok(self, now: float) -> bool:
         v = self.vehicle.view
