@@ -163,7 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAIL
     clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     node = Onboard(cfg.node, link, fleet_sock, clock, cfg.link.state_rate_hz, cfg.link.telemetry_rate_hz,
-                   cfg.link.gcs_rate_hz)
+                   cfg.link.gcs_rate_hz, cfg.link.gcs_status_rate_hz)
     if key is not None:
         fleet_sock.sign_outgoing(node.codec.mav)
     stop = {"flag": False}

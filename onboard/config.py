@@ -46,9 +46,13 @@ class LinkParams:
                                  "rate of this vessel's USV_STATE on the fleet link (2 Hz fits 12 signed vessels on "
                                  "one 57.6 kbaud radio; see benchmarks/bench_link_budget.py)")
     telemetry_rate_hz: float = param(20.0, "Hz", 1.0, 50.0, "GLOBAL_POSITION_INT and ATTITUDE rate asked of the autopilot")
-    gcs_rate_hz: float = param(0.5, "Hz", 0.0, 10.0,
-                               "rate of the vehicle's position, attitude and status relayed for the ground control "
-                               "station (its heartbeats and STATUSTEXT always); 0 = off")
+    gcs_rate_hz: float = param(2.0, "Hz", 0.0, 10.0,
+                               "rate of the vehicle's position and attitude relayed for the ground control station "
+                               "(its heartbeats, STATUSTEXT and answers always; see benchmarks/bench_link_budget.py); "
+                               "0 = no relay")
+    gcs_status_rate_hz: float = param(0.5, "Hz", 0.0, 10.0,
+                                      "rate of the vehicle's SYS_STATUS, VFR_HUD, GPS_RAW_INT and BATTERY_STATUS "
+                                      "relayed for the ground control station; 0 = not relayed")
 
 
 # What the paper setting changes in the onboard groups: the text read literally.
