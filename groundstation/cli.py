@@ -315,6 +315,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_FAIL
     print(f"usv-gs fleet {fleet.address}", flush=True)
     print(f"usv-gs control {name} {control.address}", flush=True)
+    if gcs is not None:
+        print(f"usv-gs gcs {gcs.sock.address}", flush=True)
     clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     stop = {"flag": False}
 

@@ -35,6 +35,8 @@ log = logging.getLogger(__name__)
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 _GS_PORT = re.compile(r"^usv-gs fleet udpin:127\.0\.0\.1:(\d+)")
 _GS_CONTROL = re.compile(r"^usv-gs control (\S+) udpin:127\.0\.0\.1:(\d+)")
+_GS_GCS = re.compile(r"^usv-gs gcs (\S+)")
+DEFAULT_GCS = "udpin:127.0.0.1:0"   # a port of the OS's choosing: two runs on one machine never collide
 _SIM_PORT = re.compile(r"^usv-sim instance (\d+) sysid (\d+) link udpin:127\.0\.0\.1:(\d+)")
 
 
@@ -135,7 +137,7 @@ class SitlRun:
 
     def __init__(self, scenario_path: str, speedup: float, seed: int | None, setting: str | None,
                  run_dir: Path, extra_gs: Sequence[str] = (), signing: bool = True,
-                 key_file: Path | None = None) -> None:
+                 key_file: Path | None = None, gcs: str = DEFAULT_GCS, name: str | None = None) -> None:
         from groundstation.scenario import load_scenario
 
         self.scenario_path = scenario_path
@@ -145,6 +147,9 @@ class SitlRun:
         self.setting = setting
         self.run_dir = run_dir
         self.extra_gs = list(extra_gs)
+        self.gcs = gcs
+        self.name = name
+        self.gcs_address: str | None = None   # what the ground station opened for a GCS (port chosen)
         self.poses = self.sc.start_poses(self.seed)
         run_dir.mkdir(parents=True, exist_ok=True)
         self.fleet = Fleet(run_dir)
@@ -170,6 +175,11 @@ class SitlRun:
                 "--speedup", str(self.speedup), "--run-dir", str(self.run_dir)] + self.extra_gs
         if self.setting:
             argv += ["--setting", self.setting]
+        if "--gcs" not in self.extra_gs:
+            # a restarted ground station keeps the address a GCS already talks to
+            argv += ["--gcs", self.gcs if self.gcs_address is None or self.gcs == "none" else self.gcs_address]
+        if self.name and "--name" not in self.extra_gs:
+            argv += ["--name", self.name]
         if resume:
             argv.append("--resume")
         if self.key_file is not None:
@@ -180,6 +190,12 @@ class SitlRun:
         self.gs_port = int(self.gs.wait_line(_GS_PORT, 30.0).group(1))
         self.gs_name = self.gs.wait_line(_GS_CONTROL, 30.0).group(1)
         return self.gs
+
+    def wait_gcs_address(self) -> str | None:
+        """The GCS output of the ground station (udpin:HOST:PORT with its port, or udpout:...); None if off."""
+        if self.gcs_address is None and self.gs is not None and (self.gcs != "none" or "--gcs" in self.extra_gs):
+            self.gcs_address = self.gs.wait_line(_GS_GCS, 30.0).group(1)
+        return self.gcs_address
 
     def start_sim(self, i: int) -> int:
         x, y, yaw = self.poses[i]
@@ -233,9 +249,10 @@ class SitlRun:
 
 def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | None, run_dir: Path,
            timeout_s: float, live: bool, extra_gs: Sequence[str] = (),
-           signing: bool = True, key_file: Path | None = None) -> tuple[int, dict[str, Any] | None, Fleet]:
+           signing: bool = True, key_file: Path | None = None, gcs: str = DEFAULT_GCS,
+           name: str | None = None) -> tuple[int, dict[str, Any] | None, Fleet]:
     """Run one SITL mission; returns (exit code, metrics, the fleet of stopped processes)."""
-    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs, signing, key_file)
+    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs, signing, key_file, gcs, name)
     fleet = run.fleet
     stop = {"flag": False}
 
@@ -249,6 +266,11 @@ def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | 
         run.start_all()
         gs = run.gs
         assert gs is not None
+        if gcs != "none" and live:
+            addr = run.wait_gcs_address()
+            mode, host, port = (addr or "::").split(":")
+            hint = f"udpout:{host}:{port}" if mode == "udpin" else f"udpin:{host}:{port}"
+            print(f"usv-sitl: GCS output {addr} (e.g. mavproxy.py --master={hint})", flush=True)
         t0 = time.monotonic()
         while not stop["flag"]:
             try:
@@ -297,6 +319,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-signing", action="store_true", help="leave the fleet link unsigned (signing is on by default)")
     p.add_argument("--key", type=Path, default=None, metavar="FILE",
                    help="use this fleet key file (default: a fresh key in the run folder)")
+    p.add_argument("--gcs", default=DEFAULT_GCS,
+                   help="the ground station's GCS output, as usv-gs run --gcs: the default listens on a port the OS "
+                        "chooses (printed; a GCS connects with udpout:127.0.0.1:PORT), so two runs do not collide; "
+                        "udpout:127.0.0.1:14550 for a QGroundControl listening there; 'none' = off")
+    p.add_argument("--name", default=None,
+                   help="the ground station's name for operator commands (usv-gs --gs NAME); default the mission's")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more output")
     p.add_argument("-q", "--quiet", action="store_true", help="no live status, only the result")
     return p
@@ -331,7 +359,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     timeout = args.timeout or (2.0 * sc.duration_s / args.speedup + 60.0)
     try:
         code, metrics, _ = launch(args.scenario, args.speedup, args.seed, args.setting, run_dir, timeout,
-                                  not args.quiet, signing=not args.no_signing, key_file=args.key)
+                                  not args.quiet, signing=not args.no_signing, key_file=args.key, gcs=args.gcs,
+                                  name=args.name)
     except RuntimeError as exc:
         print(f"usv-sitl: {exc}", file=sys.stderr)
         return EXIT_FAIL
