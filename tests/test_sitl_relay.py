@@ -1,0 +1,255 @@
+"""Issue 11 (items 2, 3, 5, 7) with the real processes and a pymavlink GCS on the ground station's GCS output.
+
+One short mission (three_line cut to 110 s, speed-up 5) serves every test of
+this module: a GCS made of pymavlink's own mavutil connection (it counts
+sequence losses per source system/component as MAVProxy does) connects to the
+port usv-sitl's ground station chose, sends heartbeats, asks every vessel for
+REQUEST_DATA_STREAM(all, 4 Hz) as MAVProxy does on connect, and sends a few
+commands; a tap on each vehicle link sees what the onboard process receives.
+"""
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from groundstation.sitl import SitlRun
+from tests.sitl_helpers import UdpTap, assert_no_orphans
+from usv_common.mavlink import dialect
+
+SC = Path(__file__).parent.parent / "config" / "scenarios"
+SPEEDUP = 5.0
+DURATION_S = 110.0       # formed by ~45 s, then a 30 s exclusion: a steady window remains
+TELEMETRY_HZ = 20.0
+pytestmark = pytest.mark.sitl
+MOD = dialect.load()
+
+
+class MavutilGcs:
+    """A GCS as MAVProxy is one: a mavutil connection (udpout to the ground station's listening GCS port),
+    system 255 component 190, heartbeats at 1 Hz, every message timed on arrival; in a thread."""
+
+    def __init__(self, address: str) -> None:
+        from pymavlink import mavutil
+        self.conn = mavutil.mavlink_connection(address, source_system=255, source_component=190)
+        self.conn.mav = MOD.MAVLink(self.conn, srcSystem=255, srcComponent=190)   # the fleet dialect, MAVLink 2
+        self.conn.mav.robust_parsing = True
+        self.events: list[tuple[float, Any]] = []
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        next_hb = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_hb:
+                next_hb = now + 1.0
+                with self._lock:
+                    self.conn.mav.heartbeat_send(6, 8, 0, 0, 4, 3)
+            m = self.conn.recv_msg()   # mavutil's post_message counts sequence losses here
+            if m is None:
+                time.sleep(0.002)
+                continue
+            if m.get_type() != "BAD_DATA":
+                self.events.append((time.monotonic(), m))
+
+    def send(self, msg: Any) -> None:
+        with self._lock:
+            self.conn.mav.send(msg)
+
+    def messages(self, kind: str, since: float = 0.0) -> list[tuple[float, Any]]:
+        return [(t, m) for t, m in list(self.events) if m.get_type() == kind and t >= since]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.conn.close()
+
+
+def feed_hz(tap: UdpTap, kind: str, t_from: float, t_to: float) -> float:
+    """Rate (simulated Hz) of a message the autopilot sent to the onboard process between two wall times."""
+    n = sum(1 for t, _ in tap.messages(kind, "down") if t_from <= t < t_to)
+    return n / ((t_to - t_from) * SPEEDUP)
+
+
+def wait_mission_running(run: SitlRun, gcs: MavutilGcs, timeout_s: float) -> None:
+    """Until every vessel's autopilot reports GUIDED (15) and armed to the GCS."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        hb = {m.get_srcSystem(): m for _, m in gcs.messages("HEARTBEAT", time.monotonic() - 2.0)
+              if m.get_srcComponent() == 1}
+        if len(hb) == run.sc.vessels and all(m.custom_mode == 15 and m.base_mode & 128 for m in hb.values()):
+            return
+        time.sleep(0.2)
+    raise AssertionError("the vessels did not start the mission")
+
+
+@pytest.fixture(scope="module")
+def relay_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    tmp = tmp_path_factory.mktemp("relay")
+    doc = yaml.safe_load((SC / "three_line.yaml").read_text())
+    doc["duration_s"] = DURATION_S
+    scenario = tmp / "three_line_short.yaml"
+    scenario.write_text(yaml.safe_dump(doc, sort_keys=False))
+    run = SitlRun(str(scenario), SPEEDUP, None, None, tmp / "run")     # usv-sitl's default GCS output
+    taps: list[UdpTap] = []
+    gcs = None
+    out: dict[str, Any] = {"run": run}
+    try:
+        run.start_gs()
+        address = run.wait_gcs_address()
+        out["gcs_address"] = address
+        mode, host, port = address.split(":")
+        assert mode == "udpin" and int(port) != 0
+        gcs = MavutilGcs(f"udpout:{host}:{port}")
+        for i in range(run.sc.vessels):
+            sim_port = run.start_sim(i)
+            tap = UdpTap(sim_port)
+            taps.append(tap)
+            run.start_onboard(i, vehicle_port=tap.port)
+        wait_mission_running(run, gcs, 60.0)
+        t_connect = time.monotonic()
+        # MAVProxy on connect: REQUEST_DATA_STREAM(all, 4 Hz) to every vehicle it sees, through the relay
+        for sysid in range(1, run.sc.vessels + 1):
+            gcs.send(MOD.MAVLink_request_data_stream_message(sysid, 1, 0, 4, 1))
+        out["t_stream_request"] = time.monotonic()
+        time.sleep(3.0)
+        # another GCS on the autopilot's own port (not through the relay): vessel 0's feed cut to 4 Hz
+        side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        side.bind(("127.0.0.1", 0))
+        other = MOD.MAVLink(None, srcSystem=254, srcComponent=190)
+        side.sendto(bytes(MOD.MAVLink_request_data_stream_message(1, 1, 0, 4, 1).pack(other)),
+                    ("127.0.0.1", run.sim_ports[0]))
+        out["t_side_request"] = time.monotonic()
+        side.close()
+        time.sleep(3.0)
+        # answers: a command to vessel 2 (REQUEST_MESSAGE SYS_STATUS), an interval request to vessel 1
+        out["t_commands"] = time.monotonic()
+        gcs.send(MOD.MAVLink_command_long_message(2, 1, 512, 0, 1.0, 0, 0, 0, 0, 0, 0))
+        gcs.send(MOD.MAVLink_command_long_message(1, 1, 511, 0, 33.0, 1e6, 0, 0, 0, 0, 0))
+        time.sleep(3.0)
+        out["t_window_end"] = time.monotonic()
+        deadline = time.monotonic() + DURATION_S / SPEEDUP + 60.0
+        while time.monotonic() < deadline and run.gs.proc.poll() is None:
+            time.sleep(0.1)
+        out["gs_exit"] = run.gs.proc.poll()
+        out["t_connect"] = t_connect
+        out["loss"] = (gcs.conn.mav_loss, gcs.conn.mav_count, gcs.conn.packet_loss())
+        out["last_seq"] = dict(gcs.conn.last_seq)
+    finally:
+        if gcs is not None:
+            gcs.close()
+        for t in taps:
+            t.close()
+        run.fleet.stop_all()
+    assert_no_orphans(run.fleet.pids())
+    out["gcs"] = gcs
+    out["taps"] = taps
+    return out
+
+
+def test_a_gcs_stream_request_does_not_slow_the_onboard_feeds(relay_run):
+    """Item 2: after REQUEST_DATA_STREAM(all, 4 Hz) through the GCS output, every position feed is at 20 Hz
+    within 2 s (simulated), as before it."""
+    t0 = relay_run["t_stream_request"]
+    for i, tap in enumerate(relay_run["taps"]):
+        before = feed_hz(tap, "GLOBAL_POSITION_INT", t0 - 4.0 / SPEEDUP, t0)
+        after = feed_hz(tap, "GLOBAL_POSITION_INT", t0 + 2.0 / SPEEDUP, t0 + 6.0 / SPEEDUP)
+        att = feed_hz(tap, "ATTITUDE", t0 + 2.0 / SPEEDUP, t0 + 6.0 / SPEEDUP)
+        print(f"figure: vessel {i} GLOBAL_POSITION_INT {before:.1f} Hz before, {after:.1f} Hz 2-6 s after the "
+              f"GCS's 4 Hz request; ATTITUDE {att:.1f} Hz")
+        assert after >= 0.9 * TELEMETRY_HZ and att >= 0.9 * TELEMETRY_HZ
+
+
+def test_a_feed_slowed_behind_the_onboards_back_is_found_and_restored(relay_run):
+    """Item 2: a feed that still arrives, but at 4 Hz (another GCS on the autopilot), is reported, counted
+    and back at 20 Hz within 2 s (simulated)."""
+    t0 = relay_run["t_side_request"]
+    tap = relay_run["taps"][0]
+    slowest = min(feed_hz(tap, "GLOBAL_POSITION_INT", t, t + 0.5 / SPEEDUP)
+                  for t in (t0 + k * 0.1 / SPEEDUP for k in range(10)))
+    after = feed_hz(tap, "GLOBAL_POSITION_INT", t0 + 2.0 / SPEEDUP, t0 + 6.0 / SPEEDUP)
+    print(f"figure: vessel 0 feed cut behind the relay: slowest 0.5 s window {slowest:.1f} Hz, "
+          f"{after:.1f} Hz 2-6 s after")
+    assert slowest < 10.0, "the side request did not reach the autopilot: the test tests nothing"
+    assert after >= 0.9 * TELEMETRY_HZ
+    log_text = (relay_run["run"].run_dir / "onboard-0.log").read_text()
+    assert "telemetry below its 20 Hz" in log_text
+
+
+def test_sequence_numbers_give_a_gcs_under_1_percent_loss(relay_run):
+    """Item 3: the loss pymavlink's mavutil computes from sequence numbers, per source, is under 1 %."""
+    lost, count, pct = relay_run["loss"]
+    print(f"figure: GCS (mavutil) counted {count} packets, {lost} lost by sequence number: {pct:.2f} %; "
+          f"sources {sorted(relay_run['last_seq'])}")
+    assert count > 500 and pct < 1.0
+
+
+def test_answers_are_addressed_to_the_gcs_and_delivered_once(relay_run):
+    """Item 3: every COMMAND_ACK the GCS sees is addressed to it (255/190), one per request."""
+    gcs = relay_run["gcs"]
+    acks = gcs.messages("COMMAND_ACK")
+    wrong = [(m.get_srcSystem(), m.command, m.target_system, m.target_component) for _, m in acks
+             if (m.target_system, m.target_component) != (255, 190)]
+    assert not wrong, f"ACKs addressed to someone else reached the GCS: {wrong[:5]}"
+    t = relay_run["t_commands"]
+    got = [(m.get_srcSystem(), m.command, m.result) for tm, m in acks if tm >= t]
+    print(f"figure: ACKs after the two commands: {got}")
+    assert sorted(got) == [(1, 511, 0), (2, 512, 0)]
+    # the interval request for GLOBAL_POSITION_INT at 1 Hz was answered, but the onboard's 20 Hz kept
+    tap = relay_run["taps"][0]
+    assert feed_hz(tap, "GLOBAL_POSITION_INT", t + 1.0 / SPEEDUP, t + 3.0 / SPEEDUP) >= 0.9 * TELEMETRY_HZ
+
+
+def test_the_gcs_output_rates(relay_run):
+    """Item 5: position and attitude at 2 Hz or more, heartbeats at 1 Hz, VFR_HUD relayed (simulated time)."""
+    gcs = relay_run["gcs"]
+    t0, t1 = relay_run["t_connect"], relay_run["t_window_end"]
+    span = (t1 - t0) * SPEEDUP
+    for sysid in (1, 2, 3):
+        rate = {k: sum(1 for t, m in gcs.messages(k) if t0 <= t < t1 and m.get_srcSystem() == sysid
+                       and m.get_srcComponent() == 1) / span
+                for k in ("GLOBAL_POSITION_INT", "ATTITUDE", "HEARTBEAT", "VFR_HUD")}
+        print(f"figure: sysid {sysid} at the GCS: " + ", ".join(f"{k} {v:.2f} Hz" for k, v in rate.items()))
+        assert rate["GLOBAL_POSITION_INT"] >= 1.9 and rate["ATTITUDE"] >= 1.9
+        assert 0.9 <= rate["HEARTBEAT"] <= 1.1 and rate["VFR_HUD"] > 0.0
+
+
+def test_sitl_metrics_have_a_number_wherever_the_lockstep_has_one(relay_run):
+    """Item 7: usv-gs metrics on the SITL tlog: no nan (or missing) where the lockstep gives a number."""
+    from groundstation.lockstep import simulate
+    from groundstation.metrics import compute_metrics
+
+    run = relay_run["run"]
+    assert relay_run["gs_exit"] == 0
+    sitl = run.metrics()
+    assert sitl is not None, run.metrics_error
+    lock = compute_metrics(simulate(run.sc))
+    # measured against the truth the lockstep has and a tlog has not (documented in groundstation/metrics.py)
+    truth_only = {"receiver_error_m", "receiver_pair_error_m"}
+    missing = []
+
+    def walk(a: Any, b: Any, path: str) -> None:
+        if isinstance(b, dict):
+            for k, v in b.items():
+                walk(a.get(k) if isinstance(a, dict) else None, v, f"{path}.{k}")
+        elif isinstance(b, list):
+            for k, v in enumerate(b):
+                walk(a[k] if isinstance(a, list) and k < len(a) else None, v, f"{path}[{k}]")
+        elif isinstance(b, float) and math.isfinite(b) or (isinstance(b, int) and not isinstance(b, bool)):
+            if not (isinstance(a, (int, float)) and math.isfinite(a)):
+                missing.append((path, a, b))
+
+    for key in lock:
+        if key not in truth_only:
+            walk(sitl.get(key), lock[key], key)
+    print(f"figure: SITL tracking error {sitl['tracking_error_m']}, lockstep {lock['tracking_error_m']}")
+    assert not missing, missing
