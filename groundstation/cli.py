@@ -430,6 +430,35 @@ def _tlogdump_args(p: argparse.ArgumentParser) -> None:
                    help="options passed to mavlogdump.py, e.g. --types USV_STATE (put them after the file)")
 
 
+def cmd_dialect(args: argparse.Namespace) -> int:
+    """The fleet dialect for pymavlink's own tools: installed beside pymavlink's dialects, or its XML to a folder."""
+    from pathlib import Path
+
+    from usv_common.mavlink import dialect
+
+    if args.action == "install":
+        module, written = dialect.install(Path(args.target) if args.target else None)
+        print(f"{'installed' if written else 'already installed'}: {module} "
+              f"(mavlogdump.py --dialect {dialect.NAME}; mavgraph.py needs MAVLINK20=1 in its environment)")
+    else:
+        if not args.target:
+            print("usv-gs dialect xml: give the folder to write the XML into", file=sys.stderr)
+            return EXIT_USAGE
+        for p in dialect.write_xml(Path(args.target)):
+            print(f"wrote {p}")
+        print(f"mavgen: mavgen.py --lang Python3 --wire-protocol 2.0 -o {dialect.NAME} "
+              f"{Path(args.target) / dialect.XML.name}   (writes {dialect.NAME}.py)")
+    return EXIT_OK
+
+
+def _dialect_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("action", choices=("install", "xml"),
+                   help="install: the generated module into the installed pymavlink's dialects/v20 (idempotent); "
+                        "xml: usvfleet.xml with the pymavlink XML it includes, into TARGET")
+    p.add_argument("target", nargs="?", default=None,
+                   help="xml: the folder to write; install: another dialects/v20 folder (default: pymavlink's)")
+
+
 EXIT_NO_GS = 3
 
 
@@ -746,6 +775,7 @@ COMMANDS: list[Command] = [
     ("run", _run_args, cmd_run),
     ("metrics", _metrics_args, cmd_metrics),
     ("tlogdump", _tlogdump_args, cmd_tlogdump),
+    ("dialect", _dialect_args, cmd_dialect),
     ("plot", _plot_args, cmd_plot),
     ("keygen", _keygen_args, cmd_keygen),
     ("status", _status_args, cmd_status),
@@ -762,6 +792,8 @@ HELP = {
     "run": "run a mission over the fleet link (MAVLink over UDP), recording a tlog",
     "metrics": "compute the metrics of a recorded mission from its tlog",
     "tlogdump": "print a tlog with pymavlink's mavlogdump.py, decoding the fleet's own messages",
+    "dialect": "the fleet dialect for pymavlink's tools: install the module where --dialect usvfleet looks, or "
+               "write its XML (with the MAVLink XML it includes) for mavgen",
     "status": "the running mission: one row per vessel (--json for scripts, --watch to refresh)",
     "shape": "switch the running formation to a named shape",
     "scale": "ramp the running formation to a scale",

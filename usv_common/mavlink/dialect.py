@@ -4,6 +4,13 @@ The module is generated with pymavlink's mavgen into a cache folder of this
 project (``$USV_MAVLINK_DIR``, else ``~/.cache/usv-formation/mavlink``),
 keyed by a hash of the XML and pymavlink's version, never into
 site-packages, and loaded by path: no pymavlink module globals are touched.
+
+For pymavlink's own tools (mavlogdump.py, mavgraph.py), and only when asked
+(``usv-gs dialect install``), :func:`install` copies the generated module and
+its XML into the installed pymavlink's ``dialects/v20``, where
+``--dialect usvfleet`` looks.  :func:`write_xml` writes the XML with the
+installed pymavlink's common.xml, standard.xml and minimal.xml beside it, so
+mavgen can run on it as shipped (the project keeps no copy of MAVLink's XML).
 """
 from __future__ import annotations
 
@@ -24,7 +31,48 @@ from pymavlink.generator import mavgen
 
 XML = Path(__file__).with_name("usvfleet.xml")
 NAME = "usvfleet"
+INCLUDES = ("common.xml", "standard.xml", "minimal.xml")   # what usvfleet.xml includes, directly or not
 _lock = threading.Lock()
+
+
+def pymavlink_v20_dir() -> Path:
+    """The installed pymavlink's MAVLink 2 dialect folder (where mavutil.set_dialect imports from)."""
+    return Path(pymavlink.__file__).parent / "dialects" / "v20"
+
+
+def _put(data: bytes, target: Path) -> bool:
+    """Write data to target atomically unless it already holds exactly that; True if written."""
+    if target.is_file() and not target.is_symlink() and target.read_bytes() == data:
+        return False
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, target)
+    return True
+
+
+def write_xml(folder: Path) -> list[Path]:
+    """usvfleet.xml and the installed pymavlink's XML it includes, into folder (made if needed)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for src in [XML] + [pymavlink_v20_dir() / inc for inc in INCLUDES]:
+        if src.exists():
+            _put(src.read_bytes(), folder / src.name)
+            out.append(folder / src.name)
+    return out
+
+
+def install(target: Path | None = None) -> tuple[Path, bool]:
+    """The generated module (and its XML) into pymavlink's dialects/v20 (or target); (module path, written).
+
+    Idempotent: a module already there with the same bytes is left alone.
+    """
+    folder = target if target is not None else pymavlink_v20_dir()
+    module = folder / f"{NAME}.py"
+    written = _put(generated_path().read_bytes(), module)
+    _put(XML.read_bytes(), folder / XML.name)
+    if written:
+        _compile(module)
+    return module, written
 
 
 def cache_dir() -> Path:
