@@ -19,9 +19,11 @@ directions sharing 57,600 baud = 5,760 B/s with 8N1 framing).  Two topologies:
   routing does not send a packet back out on the link it came in on).
 The ground station sends no HEARTBEAT today; one at 1 Hz (MAVLink's GCS
 convention) is counted anyway and flagged.  Each vessel's onboard also relays
-its autopilot for a ground control station (LinkParams.gcs_rate_hz, when the
-code has it): the autopilot's HEARTBEAT (1 Hz) always, GLOBAL_POSITION_INT,
-ATTITUDE and SYS_STATUS at that rate; shown apart ("gcs") and without it.
+its autopilot for a ground control station: the autopilot's HEARTBEAT (1 Hz)
+always, GLOBAL_POSITION_INT and ATTITUDE at LinkParams.gcs_rate_hz, SYS_STATUS,
+VFR_HUD, GPS_RAW_INT and BATTERY_STATUS at LinkParams.gcs_status_rate_hz
+(answers, such as COMMAND_ACK and PARAM_VALUE, only when asked: not counted);
+shown apart ("gcs") and without it.
 """
 from __future__ import annotations
 
@@ -69,7 +71,7 @@ def sizes(n: int, signed: bool) -> dict[str, float]:
     ann = ShapeAnnouncement(3, Shape("grid", tuple(slots)), tuple(range(n)))
     shape_packets = [len(gs.pack(m)) for m in gs.shape(ann)]
     gs_hb = len(gs.pack(gs.mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)))
-    states, hbs, acks, relay_hb, relay_tm = [], [], [], [], []
+    states, hbs, acks, relay_hb, relay_tm, relay_st = [], [], [], [], [], []
     for i in range(n):
         v = codec(i + 1, 191, signed)
         x, y = 123.4 + slots[i][0], -78.9 + slots[i][1]
@@ -85,15 +87,21 @@ def sizes(n: int, signed: bool) -> dict[str, float]:
         relay_tm.append(len(a.pack(m.MAVLink_global_position_int_message(
             123456, int(lat * 1e7), int(lon * 1e7), 584000, 120, 71, 69, -1, 4500))))
         relay_tm.append(len(a.pack(m.MAVLink_attitude_message(123456, 0.01, -0.02, 0.79, 0.001, 0.002, 0.01))))
-        relay_tm.append(len(a.pack(m.MAVLink_sys_status_message(
+        relay_st.append(len(a.pack(m.MAVLink_sys_status_message(
             0x3FFFFF, 0x3FFFFF, 0x3FFFFF, 250, 12600, 1530, 87, 0, 0, 0, 0, 0, 0))))
+        relay_st.append(len(a.pack(m.MAVLink_vfr_hud_message(0.99, 1.02, 45, 40, 0.0, 0.0))))
+        relay_st.append(len(a.pack(m.MAVLink_gps_raw_int_message(
+            123456789, 3, int(lat * 1e7), int(lon * 1e7), 584000, 80, 120, 99, 4500, 12))))
+        relay_st.append(len(a.pack(m.MAVLink_battery_status_message(
+            0, 1, 1, 2500, [12600] + [65535] * 9, 1530, 1200, 45000, 87))))
     return {"structure": structure, "origin": origin, "shape_total": sum(shape_packets),
             "shape_packets": len(shape_packets), "gs_heartbeat": gs_hb, "state": sum(states) / n,
             "heartbeat": sum(hbs) / n, "ack": sum(acks) / n, "relay_heartbeat": sum(relay_hb) / n,
-            "relay_telemetry": sum(relay_tm) / n}
+            "relay_telemetry": sum(relay_tm) / n, "relay_status": sum(relay_st) / n}
 
 
-GCS_HZ = float(getattr(LinkParams(), "gcs_rate_hz", 0.0))   # onboard relay of the autopilot for a GCS
+GCS_HZ = float(getattr(LinkParams(), "gcs_rate_hz", 0.0))   # onboard relay of position and attitude for a GCS
+GCS_STATUS_HZ = float(getattr(LinkParams(), "gcs_status_rate_hz", 0.0))   # and of its status messages
 AUTOPILOT_HB_HZ = 1.0                                           # ArduPilot's heartbeat, relayed always
 
 
@@ -102,7 +110,9 @@ def budget(n: int, signed: bool, relay: bool, bc_hz: float, state_hz: float, gcs
     s = sizes(n, signed)
     down = bc_hz * s["structure"] + gs_hb_hz * s["gs_heartbeat"] + (n * state_hz * s["state"] if relay else 0.0)
     per_vessel = state_hz * s["state"] + hb_hz * s["heartbeat"]
-    gcs = (AUTOPILOT_HB_HZ * s["relay_heartbeat"] + gcs_hz * s["relay_telemetry"]) if gcs_hz > 0 else 0.0
+    gcs = (AUTOPILOT_HB_HZ * s["relay_heartbeat"] + gcs_hz * s["relay_telemetry"]
+           + (GCS_STATUS_HZ if gcs_hz == GCS_HZ else min(GCS_STATUS_HZ, gcs_hz)) * s["relay_status"]) \
+        if gcs_hz > 0 else 0.0
     up = n * (per_vessel + gcs)
     return {"down": down, "per_vessel": per_vessel, "gcs_relay": gcs, "up": up, "total": down + up, **s}
 
@@ -124,13 +134,15 @@ def main() -> int:
           f"gs heartbeat 1 (counted; groundstation.process sends none today), "
           f"announce repeat {1.0 / gsp.ANNOUNCE_PERIOD_S:g} until acked, onboard GCS relay "
           f"(LinkParams.gcs_rate_hz) {GCS_HZ:g}: autopilot HEARTBEAT {AUTOPILOT_HB_HZ:g} + "
-          f"GLOBAL_POSITION_INT, ATTITUDE, SYS_STATUS at {GCS_HZ:g} each")
+          f"GLOBAL_POSITION_INT, ATTITUDE at {GCS_HZ:g} each, SYS_STATUS, VFR_HUD, GPS_RAW_INT, BATTERY_STATUS "
+          f"at {GCS_STATUS_HZ:g} each (LinkParams.gcs_status_rate_hz)")
     for signed in (False, True):
         s = sizes(12, signed)
         print(f"packet_B_{'signed' if signed else 'unsigned'}: USV_STRUCTURE {s['structure']}, "
               f"USV_STATE {s['state']:.1f} (mean), HEARTBEAT {s['heartbeat']:.0f}, GPS_GLOBAL_ORIGIN {s['origin']}, "
               f"USV_SHAPE_ACK {s['ack']:.0f}, USV_SHAPE x{s['shape_packets']} for 12 slots {s['shape_total']}, "
-              f"GCS relay per vessel {s['relay_heartbeat']:.0f} + {s['relay_telemetry']:.0f} per round")
+              f"GCS relay per vessel {s['relay_heartbeat']:.0f} + {s['relay_telemetry']:.0f} per position round "
+              f"+ {s['relay_status']:.0f} per status round")
     print("table (B/s; down = ground station to vessels, up = vessels to ground station; relay: states re-sent once; "
           "per_vessel = USV_STATE + HEARTBEAT; gcs = the onboard's relay of its autopilot; no_gcs = the same without it)")
     print(f"  {'N':>3} {'signing':>8} {'topology':>8} {'down':>7} {'per_vessel':>10} {'gcs':>5} {'up':>7} "
@@ -159,6 +171,13 @@ def main() -> int:
     for topo, relay in (("relay", True), ("direct", False)):
         print(f"fit_12_vessels_signed_{topo}: {'yes' if fits[(12, True, relay)] else 'NO'} at the default rates"
               f" ({'yes' if fits_no_gcs[(12, True, relay)] else 'NO'} without the GCS relay)")
+    for signed in (False, True):
+        for relay in (True, False):
+            for g in (GCS_HZ, 1.0, 0.5, 0.0):
+                n_fit = max((n for n in range(1, 64) if budget(n, signed, relay, bc_hz, st_hz, g)["total"]
+                             <= CAPACITY_B_S), default=0)
+                print(f"max_vessels_{'signed' if signed else 'unsigned'}_{'relay' if relay else 'direct'}_gcs_{g:g}Hz: "
+                      f"{n_fit} at the default structure and state rates")
     for n in (12, 24):
         for relay in (True, False):
             for bc in (bc_hz, 5.0):
@@ -178,7 +197,7 @@ def main() -> int:
     print(f"scaling_rule: state_rate_Hz <= (u * {CAPACITY_B_S:.0f} - structure_Hz * {s['structure']} - {s['gs_heartbeat']} "
           f"- N * ({s['heartbeat']:.0f} + gcs_relay)) / (N * {s['state']:.0f} * (2 if relay else 1))   "
           f"(signed sizes, u = utilisation, gcs_relay = {s['relay_heartbeat']:.0f} + gcs_rate_hz * "
-          f"{s['relay_telemetry']:.0f} B/s, 0 when off)")
+          f"{s['relay_telemetry']:.0f} + gcs_status_rate_hz * {s['relay_status']:.0f} B/s, 0 when off)")
     return 0
 
 
