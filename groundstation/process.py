@@ -345,8 +345,15 @@ class GroundStation:
             try:
                 # under the GCS's own ids and sequence (signed with the fleet key): the autopilot answers the
                 # GCS, not the ground station or the onboard computer, and the GCS's losses stay countable
-                packet = pack_with_seq(msg, self._requester(msg.get_srcSystem(), msg.get_srcComponent()),
-                                       msg.get_seq())
+                if msg.get_srcSystem() > GS_SYSID:
+                    packet = pack_with_seq(msg, self._requester(msg.get_srcSystem(), msg.get_srcComponent()),
+                                           msg.get_seq())
+                else:
+                    # a GCS system id among the vessels' (--gcs-sysids): vessels take requests only from the
+                    # ground station's id and above, so it speaks for that GCS under its own (answers go to it)
+                    self._warn.warn(now, "gcs_sysid", "GCS system id %d is not above %d: its requests are "
+                                    "relayed as the ground station's", msg.get_srcSystem(), GS_SYSID)
+                    packet = self.codec.pack(msg)
             except (struct.error, ValueError, TypeError, OverflowError) as exc:
                 log.debug("GCS %s cannot be packed: %r", msg.get_type(), exc)
                 self._reject(now, f"{msg.get_type()} from the GCS: cannot be packed")

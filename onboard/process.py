@@ -266,6 +266,7 @@ class Onboard:
             self._next_rates_s = now + RATE_RETRY_S
             for msg_id in (MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE):
                 self.vehicle.request_interval(msg_id, self.telemetry_rate_hz)
+            self._feed_t0 = -math.inf   # judge the rates from the next full window, not the one asked in
         self._check_feeds(now)
 
     def _check_feeds(self, now: float) -> None:

@@ -1,7 +1,7 @@
 """The onboard relay's decisions (onboard/relay.py) and the framing of every sender (sequence numbers)."""
 import pytest
 
-from onboard.relay import (MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, addressed_here, guard_rate_request, slow_feeds)
+from onboard.relay import MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, addressed_here, guard_rate_request, slow_feeds
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import FleetCodec, pack_with_seq
 
