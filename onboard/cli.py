@@ -185,7 +185,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"usv-onboard vessel {cfg.vessel} loop ticks {st.ticks} overruns {st.overruns} "
               f"lateness_p99_ms {1000 * st.lateness_p99_s():.2f} busy_s {st.busy_s:.3f} "
               f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} inbox_rejected {sum(node.inbox.rejected.values())} "
-              f"max_cmd_speed {node.counters.max_cmd_speed_m_s:.3f} max_cmd_yaw_rate {node.counters.max_cmd_yaw_rate_rad_s:.3f}",
+              f"max_cmd_speed {node.counters.max_cmd_speed_m_s:.3f} max_cmd_yaw_rate {node.counters.max_cmd_yaw_rate_rad_s:.3f} "
+              f"feeds_slow {node.counters.extra.get('feeds_slow', 0)} "
+              f"gcs_rate_requests_kept {node.counters.extra.get('gcs_rate_requests_kept', 0)} "
+              f"gcs_rate_requests_restored {node.counters.extra.get('gcs_rate_requests_restored', 0)}",
               flush=True)
         link.close()
         fleet_sock.close()

@@ -129,6 +129,7 @@ def relay_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         side.sendto(bytes(MOD.MAVLink_request_data_stream_message(1, 1, 0, 4, 1).pack(other)),
                     ("127.0.0.1", run.sim_ports[0]))
         out["t_side_request"] = time.monotonic()
+        out["wall_side_request"] = time.time()
         side.close()
         time.sleep(3.0)
         # answers: a command to vessel 2 (REQUEST_MESSAGE SYS_STATUS), an interval request to vessel 1
@@ -167,6 +168,9 @@ def test_a_gcs_stream_request_does_not_slow_the_onboard_feeds(relay_run):
         print(f"figure: vessel {i} GLOBAL_POSITION_INT {before:.1f} Hz before, {after:.1f} Hz 2-6 s after the "
               f"GCS's 4 Hz request; ATTITUDE {att:.1f} Hz")
         assert after >= 0.9 * TELEMETRY_HZ and att >= 0.9 * TELEMETRY_HZ
+        # the onboard saw the request slow its feeds, restored them at once, and counted it
+        final = (relay_run["run"].run_dir / f"onboard-{i}.out").read_text().split()
+        assert int(final[final.index("gcs_rate_requests_restored") + 1]) == 1
 
 
 def test_a_feed_slowed_behind_the_onboards_back_is_found_and_restored(relay_run):
@@ -181,8 +185,15 @@ def test_a_feed_slowed_behind_the_onboards_back_is_found_and_restored(relay_run)
           f"{after:.1f} Hz 2-6 s after")
     assert slowest < 10.0, "the side request did not reach the autopilot: the test tests nothing"
     assert after >= 0.9 * TELEMETRY_HZ
-    log_text = (relay_run["run"].run_dir / "onboard-0.log").read_text()
-    assert "telemetry below its 20 Hz" in log_text
+    from datetime import datetime
+    wall = relay_run["wall_side_request"]
+    said = [ln for ln in (relay_run["run"].run_dir / "onboard-0.log").read_text().splitlines()
+            if "telemetry below its 20 Hz" in ln
+            and 0.0 <= datetime.strptime(ln[:23], "%Y-%m-%d %H:%M:%S,%f").timestamp() - wall <= 2.0 / SPEEDUP + 0.5]
+    assert said, "no report of the slow feed after the side request"
+    print(f"figure: {said[0][24:]}")
+    final = (relay_run["run"].run_dir / "onboard-0.out").read_text().split()
+    assert int(final[final.index("feeds_slow") + 1]) >= 1
 
 
 def test_sequence_numbers_give_a_gcs_under_1_percent_loss(relay_run):
