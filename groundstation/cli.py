@@ -664,7 +664,7 @@ def cmd_status(args: argparse.Namespace) -> int:
     import time as _time
 
     from groundstation import control as c
-    from onboard.vehicle import MODE_NAMES
+    from onboard.modes import MODE_NAMES
     while True:
         got = _ask(args, c.CMD_STATUS)
         if isinstance(got, int):

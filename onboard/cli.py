@@ -57,7 +57,8 @@ def run_check(cfg: object, connection: str, timeout_s: float) -> int:
     import time
 
     from onboard.process import MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT
-    from onboard.vehicle import MODE_NAMES, VehicleLink
+    from onboard.modes import MODE_NAMES
+    from onboard.vehicle import VehicleLink
 
     vessel = getattr(cfg, "vessel")
     link = VehicleLink(connection, vessel + 1)

@@ -26,7 +26,9 @@ from typing import Any
 
 from usv_common.messages import MissionState
 
-MODE_MANUAL, MODE_HOLD, MODE_LOITER, MODE_GUIDED = 0, 4, 5, 15
+MODE_MANUAL, MODE_HOLD, MODE_LOITER, MODE_GUIDED = 0, 4, 5, 15   # ArduPilot Rover mode numbers
+MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL", 15: "GUIDED",
+              16: "INITIALISING"}
 FAILSAFE_MODES = {"loiter": MODE_LOITER, "hold": MODE_HOLD}
 
 
@@ -86,7 +88,7 @@ def authority_step(a: Authority, vehicle_mode: int | None, vehicle_armed: bool,
     disarmed = a.last_armed and not vehicle_armed
     if a.override:
         if (changed and vehicle_mode == MODE_GUIDED) or handback_asked:
-            a = replace(a, override=False, engaged=False, requested_mode=None, reason="")
+            a = release(a)
             event = "handed back: the operator set GUIDED"
     elif a.engaged:
         if operator_request is not None:
@@ -106,9 +108,6 @@ def release(a: Authority) -> Authority:
     """The ground station's operator hands the vehicle back (usv-gs release)."""
     return replace(a, override=False, engaged=False, requested_mode=None, reason="")
 
-
-MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL", 15: "GUIDED",
-              16: "INITIALISING"}
 
 
 def mode_name(mode: int | None) -> str:

@@ -18,9 +18,9 @@ from typing import Any, Callable
 from onboard.inbox import VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS, FleetInbox
 from onboard.relay import MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, addressed_here, guard_rate_request, slow_feeds
 from onboard.node import NodeConfig, NodeState, node_step
-from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, Authority, asks_for_guided, authority_step,
+from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, MODE_NAMES, Authority, asks_for_guided, authority_step,
                            operator_request, release, request, wanted_mode)
-from onboard.vehicle import MODE_NAMES, VehicleLink
+from onboard.vehicle import VehicleLink
 from usv_common.clock import Clock
 from usv_common.mavlink.codec import FleetCodec
 from usv_common.mavlink.fleet_link import FleetSocket

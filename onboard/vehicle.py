@@ -41,9 +41,6 @@ from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
-MODE_MANUAL, MODE_HOLD, MODE_LOITER, MODE_GUIDED = 0, 4, 5, 15
-MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL", 15: "GUIDED",
-              16: "INITIALISING"}
 TYPE_MASK_SPEED_YAW_RATE = 1511   # use vx, vy, yaw_rate; ignore position, accel, yaw
 MAV_FRAME_BODY_NED = 8
 COMPANION_COMPONENT = 191         # MAV_COMP_ID_ONBOARD_COMPUTER

@@ -1,6 +1,8 @@
 """Helpers for SITL tests: run the real processes on 127.0.0.1 and check none is left behind."""
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 from typing import Any
 
@@ -96,3 +98,15 @@ class UdpTap:
         self._stop = True
         self._thread.join(timeout=2.0)
         self.sock.close()
+
+
+def gpi_positions(tap: UdpTap, origin: Any, since: float = 0.0) -> list[tuple[float, float, float]]:
+    """(monotonic time, x_m, y_m) of every GLOBAL_POSITION_INT the vehicle sent through the tap, fleet frame."""
+    return [(t, *origin.to_local(m.lat * 1e-7, m.lon * 1e-7))
+            for t, m in tap.messages("GLOBAL_POSITION_INT", "down", since=since)]
+
+
+def position_at(rows: list[tuple[float, float, float]], t: float) -> tuple[float, float]:
+    """The last position at or before t (NaN before the first)."""
+    before = [(x, y) for tt, x, y in rows if tt <= t]
+    return before[-1] if before else (math.nan, math.nan)

@@ -1,5 +1,4 @@
 """Bad configuration is refused before anything runs, naming file, key and allowed range."""
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -7,19 +6,10 @@ import pytest
 from groundstation.cli import main
 from groundstation.scenario import load_scenario
 from usv_common.errors import ConfigError
+from tests.scenario_text import GOOD
 
 SCENARIOS = sorted((Path(__file__).parent.parent / "config" / "scenarios").glob("*.yaml"))
 
-GOOD = textwrap.dedent("""\
-    duration_s: 10
-    formation:
-      shapes:
-        triangle: [[5, 0], [0, 5], [0, -5]]
-    vessels:
-      start:
-        random: {x_m: [-20, 20], y_m: [-25, 25], min_spacing_m: 3.0}
-    path: {type: line}
-    """)
 
 
 def write(tmp_path, text):

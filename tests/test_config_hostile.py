@@ -3,7 +3,6 @@ import os
 import resource
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -18,18 +17,9 @@ from onboard.inbox import GS_SYSID
 from usv_common.connection import check_connection
 from usv_common.errors import ConfigError
 from usv_common.params import MAX_YAML_BYTES, brief, read_yaml
+from tests.scenario_text import GOOD
 
 ROOT = Path(__file__).parent.parent
-GOOD = textwrap.dedent("""\
-    duration_s: 10
-    formation:
-      shapes:
-        triangle: [[5, 0], [0, 5], [0, -5]]
-    vessels:
-      start:
-        random: {x_m: [-20, 20], y_m: [-25, 25], min_spacing_m: 3.0}
-    path: {type: line}
-    """)
 # 9 levels of 9 aliases: under 1 KB, 9**9 = 387 M strings once expanded
 LAUGHS = "name: [" + ", ".join(
     ["&a [" + ", ".join(['"lol"'] * 9) + "]"]

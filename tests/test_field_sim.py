@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import textwrap
 from typing import Any
 
 import numpy as np
@@ -15,6 +14,7 @@ from groundstation.scenario import load_scenario
 from sim_vehicle import otter, plant, rate_control, sensors, water
 from sim_vehicle.hull import HullCommand, HullParams, HullState
 from usv_common.errors import ConfigError
+from tests.scenario_text import GOOD
 
 OTTER = HullParams(model="otter")
 DT_S = 0.05                                    # the onboard loop's 20 Hz
@@ -230,16 +230,6 @@ def test_unicycle_through_the_plant_is_the_hull_step() -> None:
 
 
 # --------------------------------------------------------------- bad input
-GOOD = textwrap.dedent("""\
-    duration_s: 10
-    formation:
-      shapes:
-        triangle: [[5, 0], [0, 5], [0, -5]]
-    vessels:
-      start:
-        random: {x_m: [-20, 20], y_m: [-25, 25], min_spacing_m: 3.0}
-    path: {type: line}
-    """)
 
 
 @pytest.mark.parametrize("hull, key, words", [

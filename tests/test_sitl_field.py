@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.sitl_helpers import assert_no_orphans
+from tests.sitl_helpers import assert_no_orphans, gpi_positions, position_at
 from tests.test_sitl_failsafes import SPEEDUP, start_tapped, wait_until, wall
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
@@ -31,14 +31,6 @@ def _mission(tmp_path: Path, model: str) -> Path:
     return path
 
 
-def _positions(tap, origin, since: float = 0.0) -> list[tuple[float, float, float]]:
-    return [(t, *origin.to_local(m.lat * 1e-7, m.lon * 1e-7))
-            for t, m in tap.messages("GLOBAL_POSITION_INT", "down", since=since)]
-
-
-def _at(rows, t: float) -> tuple[float, float]:
-    before = [(x, y) for tt, x, y in rows if tt <= t]
-    return before[-1] if before else (math.nan, math.nan)
 
 
 @pytest.mark.parametrize("model", ["unicycle", "otter"])
@@ -64,9 +56,9 @@ def test_ground_station_killed_in_a_current_every_vessel_loiters(tmp_path, model
             dt = (loiter[0] - t_kill) * SPEEDUP
             print(f"figure: {model} vessel {i} in LOITER {dt:.2f} s (sim) after the ground station died")
             assert dt <= 2.0
-            rows = _positions(tap, origin, since=t_kill)
-            x0, y0 = _at(rows, loiter[0] + wall(0.5))
-            x1, y1 = _at(rows, t_end)
+            rows = gpi_positions(tap, origin, since=t_kill)
+            x0, y0 = position_at(rows, loiter[0] + wall(0.5))
+            x1, y1 = position_at(rows, t_end)
             off = math.hypot(x1 - x0, y1 - y0)
             print(f"figure: {model} vessel {i} {off:.2f} m from where it was held after "
                   f"{(t_end - loiter[0]) * SPEEDUP:.0f} s (sim)")
@@ -75,7 +67,7 @@ def test_ground_station_killed_in_a_current_every_vessel_loiters(tmp_path, model
         # no two closer than 2.5 m while held (GNSS samples at 20 Hz, compared at each of vessel 0's)
         closest = math.inf
         for t, _x, _y in held[0]:
-            pts = [_at(r, t) for r in held]
+            pts = [position_at(r, t) for r in held]
             for (xa, ya), (xb, yb) in itertools.combinations(pts, 2):
                 if math.isfinite(xa) and math.isfinite(xb):
                     closest = min(closest, math.hypot(xa - xb, ya - yb))

@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from groundstation.sitl import SitlRun
-from tests.sitl_helpers import UdpTap, assert_no_orphans
+from tests.sitl_helpers import UdpTap, assert_no_orphans, gpi_positions, position_at
 from tests.test_sitl_failsafes import SPEEDUP, wait_until, wall
 from usv_common.mavlink import dialect
 
@@ -66,14 +66,6 @@ def _status(run: SitlRun) -> dict:
     return {r["sysid"]: r for r in json.loads(out.stdout)["vessels"]}
 
 
-def _positions(tap, origin, since):
-    return [(t, *origin.to_local(m.lat * 1e-7, m.lon * 1e-7))
-            for t, m in tap.messages("GLOBAL_POSITION_INT", "down", since=since)]
-
-
-def _at(rows, t):
-    before = [(x, y) for tt, x, y in rows if tt <= t]
-    return before[-1] if before else (math.nan, math.nan)
 
 
 @pytest.mark.parametrize("how", ["hold", "disarm"])
@@ -119,11 +111,11 @@ def test_gcs_takes_one_boat_and_keeps_it(tmp_path, how):
         assert any("takeover" in t for t in gcs.texts), gcs.texts
         # the others went on, and kept clear of it
         origin = run.sc.origin
-        pos = [_positions(t, origin, t_take) for t in taps]
-        moved = [math.dist(_at(p, t_take + wall(1)), _at(p, t_end)) for p in pos]
+        pos = [gpi_positions(t, origin, t_take) for t in taps]
+        moved = [math.dist(position_at(p, t_take + wall(1)), position_at(p, t_end)) for p in pos]
         print(f"figure: {how}: moved during the takeover {moved[0]:.1f} / {moved[1]:.1f} / {moved[2]:.1f} m")
         assert moved[0] > 10.0 and moved[2] > 10.0
-        gaps = [math.dist(_at(pos[1], t), _at(pos[j], t)) for j in (0, 2) for t, _x, _y in pos[1]]
+        gaps = [math.dist(position_at(pos[1], t), position_at(pos[j], t)) for j in (0, 2) for t, _x, _y in pos[1]]
         gaps = [g for g in gaps if math.isfinite(g)]
         assert gaps
         closest = min(gaps)
