@@ -37,7 +37,7 @@ import _fleet  # noqa: E402
 
 import groundstation.process as gsp  # noqa: E402
 import onboard.process as obp  # noqa: E402
-from groundstation.station import FormationParams  # noqa: E402
+from groundstation.config import FormationParams  # noqa: E402
 from onboard.config import LinkParams  # noqa: E402
 from onboard.inbox import GS_SYSID  # noqa: E402
 from usv_common.geo import Origin  # noqa: E402

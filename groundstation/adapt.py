@@ -31,26 +31,14 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from groundstation.route import segments_clear
+from groundstation.config import AdaptSpec, GsConfig
+from planner.route import segments_clear
 from usv_common.errors import FormationError
 from usv_common.virtual_structure import Shape, check_scale, check_shape
 
-if TYPE_CHECKING:
-    from groundstation.station import GsConfig
-
-
-@dataclass(frozen=True)
-class AdaptSpec:
-    """What a mission allows: the declared shapes and the smallest scale (None: no scaling)."""
-
-    shapes: tuple[str, ...] = ()
-    scale_min: float | None = None
-    shape: str = ""          # the mission's declared shape and scale: what is restored ("" : as given)
-    scale: float = 1.0
 
 
 @dataclass(frozen=True)

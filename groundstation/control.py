@@ -33,11 +33,13 @@ from typing import Any
 from usv_common.errors import UsvError
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import decode_state
+from usv_common.mavlink.ids import CLI_COMPID, CLI_SYSID, UsvCommand
 
 log = logging.getLogger(__name__)
 
-CMD_STATUS, CMD_SHAPE, CMD_SCALE, CMD_GOTO, CMD_GOTO_LATLON, CMD_HOLD, CMD_RESUME, CMD_ABORT, CMD_RELEASE = range(1, 10)
-CLI_SYSID, CLI_COMPID = 255, 190
+CMD_STATUS, CMD_SHAPE, CMD_SCALE, CMD_GOTO, CMD_GOTO_LATLON, CMD_HOLD, CMD_RESUME, CMD_ABORT, CMD_RELEASE = (
+    UsvCommand.STATUS, UsvCommand.SHAPE, UsvCommand.SCALE, UsvCommand.GOTO, UsvCommand.GOTO_LATLON, UsvCommand.HOLD,
+    UsvCommand.RESUME, UsvCommand.ABORT, UsvCommand.RELEASE)
 CONTROL_LINK_ID = 0
 CONTROL_KEY_LEN = 32
 REGISTRY_DIR_MODE = 0o700

@@ -28,16 +28,15 @@ import struct
 from collections import Counter
 from typing import Any, Iterable
 
-from onboard.inbox import GCS_TO_VEHICLE
 from usv_common.errors import ConfigError
 from usv_common.mavlink.codec import PackCounters, pack_fitted, pack_with_seq
 from usv_common.mavlink.fleet_link import Addr, FleetSocket
+from usv_common.mavlink.ids import DEFAULT_GCS_SYSIDS, GCS_TO_VEHICLE
 from usv_common.mavlink.signing import enable_signing
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
-DEFAULT_GCS_SYSIDS: tuple[int, ...] = (255, 254)   # QGroundControl / MAVProxy and a second GCS
 MAX_SIGNERS = 64                                      # re-signing streams (vessel autopilots) kept
 REJECT_ADDRESS = "not from the GCS endpoint"
 REJECT_SYSID = "system id not allowed"

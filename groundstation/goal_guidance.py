@@ -14,16 +14,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
-from groundstation.dwa import DwaInputError, DwaState
-from groundstation.navigator import NavState, nav_init, nav_step
+from groundstation.config import GsConfig
+from planner.dwa import DwaInputError, DwaState
+from planner.navigator import NavState, nav_init, nav_step
 from groundstation.reference import GoalPath, ReferenceState
 from usv_common.geometry import clamp, wrap_pi
 from usv_common.virtual_structure import Shape
 
-if TYPE_CHECKING:
-    from groundstation.station import GsConfig
 
 
 @dataclass(frozen=True)
@@ -40,17 +38,17 @@ class GoalState:
     reason: str = ""
 
 
-def body_radius_m(cfg: "GsConfig", shape: Shape, scale: float) -> float:
+def body_radius_m(cfg: GsConfig, shape: Shape, scale: float) -> float:
     """The formation as one vessel: farthest slot + hull radius + margin."""
     return shape.max_radius_m() * scale + cfg.limits.hull_radius_m + cfg.formation.body_margin_m
 
 
-def rim(cfg: "GsConfig", shape: Shape, scale: float) -> tuple[float, float]:
+def rim(cfg: GsConfig, shape: Shape, scale: float) -> tuple[float, float]:
     """(outermost slot radius, its speed bound): v + |w| r <= bound."""
     return shape.max_radius_m() * scale, cfg.formation.rim_speed_fraction * cfg.limits.max_speed_m_s
 
 
-def goal_init(cfg: "GsConfig", path: GoalPath, shape: Shape, scale: float,
+def goal_init(cfg: GsConfig, path: GoalPath, shape: Shape, scale: float,
               start_xy: tuple[float, float] | None = None, heading_rad: float | None = None,
               route_bodies: tuple[float, ...] | None = None) -> GoalState:
     """Plan from the path's start (or from start_xy/heading_rad when a mission resumes).
@@ -64,7 +62,7 @@ def goal_init(cfg: "GsConfig", path: GoalPath, shape: Shape, scale: float,
     return GoalState(nav, status=nav.status, reason=nav.reason)
 
 
-def goal_step(g: GoalState, ref: ReferenceState, cfg: "GsConfig", shape: Shape, scale: float,
+def goal_step(g: GoalState, ref: ReferenceState, cfg: GsConfig, shape: Shape, scale: float,
               t_s: float, dt_s: float, body_m: float | None = None,
               route_bodies: tuple[float, ...] | None = None) -> tuple[GoalState, ReferenceState, str, str]:
     """Plan if due, then move the reference by dt toward the planned (v, w).

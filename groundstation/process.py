@@ -29,13 +29,12 @@ from groundstation.scenario import Scenario
 from groundstation.station import (GsState, current, frame_of, gs_init, gs_resume, gs_step, request_scale,
                                    request_shape, set_mission, start_mission)
 from groundstation.gcs_link import GcsLink
-from onboard.inbox import GS_SYSID, VEHICLE_TO_GCS
-from onboard.vehicle import COMPANION_COMPONENT
 from usv_common.clock import Clock
 from usv_common.errors import FormationError, UsvError
 from usv_common.geo import Origin
 from usv_common.mavlink.codec import FleetCodec, decode_state, pack_with_seq
 from usv_common.mavlink.fleet_link import Addr, FleetSocket
+from usv_common.mavlink.ids import COMPANION_COMPONENT, GS_COMPONENT, GS_SYSID, VEHICLE_TO_GCS
 from usv_common.mavlink.tlog import TlogWriter
 from usv_common.messages import Health, MissionState, StructureBroadcast, VesselState
 from usv_common.ratelimit import RateLimitedLog
@@ -43,7 +42,6 @@ from usv_common.scheduler import RateLoop
 
 log = logging.getLogger(__name__)
 
-GS_COMPONENT = 190
 ANNOUNCE_PERIOD_S = 0.5
 LINK_LOST_S = 3.0
 STATUS_PERIOD_S = 1.0

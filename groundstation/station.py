@@ -10,60 +10,21 @@ usv_common/virtual_structure.py.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from groundstation.adapt import AdaptState, Configuration, adapt_decide, adapt_init, body_of, configurations, dwa_body_m
 from groundstation.assignment import assign_slots
-from groundstation.reference import GoalPath, Path, ReferenceParams, ReferenceState, path_start, reference_step
-from onboard.virtual_leader import LeaderParams
+from groundstation.config import FormationParams, GsConfig  # noqa: F401  (FormationParams re-exported)
+from groundstation.goal_guidance import GoalState, goal_init, goal_step
+from groundstation.reference import GoalPath, ReferenceState, path_start, reference_step
 from usv_common.errors import FormationError
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast
-from usv_common.params import param
-from usv_common.vessel import VesselLimits
 from usv_common.virtual_structure import Shape, StructureFrame, check_scale, check_shape, slot_target
 
 XY = tuple[float, float]
-
-
-@dataclass(frozen=True)
-class FormationParams:
-    """How the ground station changes the formation."""
-
-    rate_hz: float = param(10.0, "Hz", 1.0, 100.0, "ground-station tick and broadcast rate")
-    scale_rate_1_s: float = param(0.02, "1/s", 0.001, 1.0, "largest rate of change of the scale l")
-    scale_min: float = param(0.3, "-", 0.05, 1.0, "smallest scale an operator may ask for")
-    scale_max: float = param(3.0, "-", 1.0, 20.0, "largest scale an operator may ask for")
-    body_margin_m: float = param(0.5, "m", 0.0, 20.0, "added to farthest slot + hull radius for the DWA's one-vessel radius")
-    rim_speed_fraction: float = param(0.9, "-", 0.1, 1.0, "outermost slot speed bound, as a fraction of a vessel's top speed")
-    adapt_lookahead_m: float = param(45.0, "m", 1.0, 1000.0,
-                                     "formation.adapt: the route this far ahead must fit the configuration in force")
-    adapt_hold_s: float = param(10.0, "s", 0.0, 600.0, "formation.adapt: restore no sooner than this after a change")
-    adapt_settle_s: float = param(15.0, "s", 0.0, 600.0,
-                                  "formation.adapt: after a shape change the body is the larger of the two this long")
-    adapt_penalty_m: float = param(20.0, "m", 0.0, 10000.0,
-                                   "formation.adapt: a route needing another configuration must be this much shorter")
-    adapt_period_s: float = param(1.0, "s", 0.1, 60.0, "formation.adapt: how often the configuration is decided")
-    assignment: str = param("optimal", "-", None, None,
-                            "vessel-to-slot assignment at start and shape change: optimal (least squared distance) "
-                            "or fixed (vessel i to slot i, the paper)", choices=("optimal", "fixed"))
-
-
-@dataclass(frozen=True)
-class GsConfig:
-    """Everything fixed about a mission, as the ground station needs it."""
-
-    shapes: Mapping[str, Shape]
-    path: Path
-    reference: ReferenceParams = field(default_factory=ReferenceParams)
-    formation: FormationParams = field(default_factory=FormationParams)
-    leader: LeaderParams = field(default_factory=LeaderParams)
-    limits: VesselLimits = field(default_factory=VesselLimits)
-    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
-    dwa: Any = None  # groundstation.dwa.DwaParams for a goal path
-    colregs: Any = None  # groundstation.colregs.ColregsParams (None: no rules of the road)
-    adapt: Any = None    # groundstation.adapt.AdaptSpec (None: the formation keeps its shape and scale)
 
 
 @dataclass(frozen=True)
@@ -79,12 +40,12 @@ class GsState:
     scale: float
     scale_target: float
     scale_rate_1_s: float = 0.0
-    goal: Any = None           # groundstation.goal_guidance.GoalState for a goal path
+    goal: GoalState | None = None   # for a goal path
     reached_time_s: float | None = None
     status: str = "moving"
     reason: str = ""
-    adapt: Any = None          # groundstation.adapt.AdaptState when the mission allows reshaping
-    adapt_configs: tuple = ()  # its configurations, the original first
+    adapt: AdaptState | None = None   # when the mission allows reshaping
+    adapt_configs: tuple[Configuration, ...] = ()  # its configurations, the original first
     next_adapt_s: float = 0.0
     decisions: tuple = ()      # the formation's decisions (t_s, text), the last _DECISIONS_KEPT
 
@@ -105,9 +66,7 @@ def gs_init(cfg: GsConfig, shape_name: str, scale: float, first_version: int = 0
     adapt: Any = None
     configs: tuple[Any, ...] = ()
     if isinstance(cfg.path, GoalPath):
-        from groundstation.goal_guidance import goal_init
         if cfg.adapt is not None:
-            from groundstation.adapt import adapt_init, configurations
             configs = configurations(cfg, cfg.adapt, shape_name, scale)
             adapt = adapt_init(configs, 0.0, shape_name, scale)
         goal = goal_init(cfg, cfg.path, shape, scale, route_bodies=tuple(c.body_m for c in configs) or None)
@@ -125,7 +84,6 @@ def gs_resume(cfg: GsConfig, shape_name: str, scale: float, x_m: float, y_m: flo
     ref = ReferenceState(x_m, y_m, heading_rad=heading_rad, waypoint=waypoint, path_length_m=path_length_m)
     goal = st.goal
     if isinstance(cfg.path, GoalPath):
-        from groundstation.goal_guidance import goal_init
         goal = goal_init(cfg, cfg.path, cfg.shapes[shape_name], scale, (x_m, y_m), heading_rad,
                          tuple(c.body_m for c in st.adapt_configs) or None)
     return replace(st, ref=ref, goal=goal)
@@ -198,7 +156,6 @@ def _adapt(state: GsState, cfg: GsConfig, t: float) -> GsState:
     """Decide the configuration for the route ahead (groundstation/adapt.py) and ask for it."""
     import logging
 
-    from groundstation.adapt import adapt_decide
     f = cfg.formation
     nav = state.goal.nav
     obs = cfg.obstacles
@@ -229,14 +186,12 @@ def gs_step(state: GsState, cfg: GsConfig, dt_s: float) -> tuple[GsState, Struct
     ref, goal, status, reason = state.ref, state.goal, state.status, state.reason
     if state.mission == MissionState.RUNNING:
         if goal is not None:
-            from groundstation.goal_guidance import goal_step
             if state.adapt is not None and t + 1e-9 >= state.next_adapt_s:
                 state = _adapt(state, cfg, t)
                 ref, goal = state.ref, state.goal
             shape = current(state).shape
             body, bodies = None, None
             if state.adapt is not None:
-                from groundstation.adapt import body_of, dwa_body_m
                 end_on = state.shape_name != state.adapt_configs[0].shape
                 body = dwa_body_m(state.adapt, body_of(cfg, shape, state.scale, end_on), cfg.formation.adapt_settle_s, t)
                 bodies = tuple(c.body_m for c in state.adapt_configs)

@@ -14,25 +14,15 @@ from collections import Counter
 from typing import Any, Callable
 
 from usv_common.geo import Origin
+from usv_common.mavlink.ids import GCS_TO_VEHICLE, GS_SYSID, UsvCommand, VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS  # noqa: F401
 from usv_common.mavlink.codec import FleetCodec, ShapeAssembler, decode_state, decode_structure
 from usv_common.messages import ShapeAnnouncement, StructureBroadcast, VesselState
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
-GS_SYSID = 250            # the ground station's system id on the fleet link
-CMD_RELEASE = 9           # USV_COMMAND.command of a release (groundstation.control.CMD_RELEASE)
+CMD_RELEASE = UsvCommand.RELEASE
 RESTART_GAP_S = 5.0       # a broadcast this much older than the last means the ground station restarted
-# a ground control station's requests the ground station relays to one vessel's autopilot
-GCS_TO_VEHICLE = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST",
-                  "PARAM_SET", "REQUEST_DATA_STREAM")
-# what the vessel relays from its autopilot for the ground control station
-VEHICLE_TO_GCS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS", "VFR_HUD", "GPS_RAW_INT",
-                  "BATTERY_STATUS", "STATUSTEXT", "COMMAND_ACK", "PARAM_VALUE", "HOME_POSITION",
-                  "AUTOPILOT_VERSION", "MESSAGE_INTERVAL")
-# relayed whenever they come (the rest at the onboard's GCS rates): answers and the vehicle's own word
-VEHICLE_TO_GCS_ALWAYS = ("HEARTBEAT", "STATUSTEXT", "COMMAND_ACK", "PARAM_VALUE", "HOME_POSITION",
-                         "AUTOPILOT_VERSION", "MESSAGE_INTERVAL")
 
 
 class FleetInbox:

@@ -24,11 +24,9 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
+from usv_common.mavlink.ids import MODE_GUIDED, MODE_HOLD, MODE_LOITER, MODE_MANUAL, MODE_NAMES  # noqa: F401
 from usv_common.messages import MissionState
 
-MODE_MANUAL, MODE_HOLD, MODE_LOITER, MODE_GUIDED = 0, 4, 5, 15   # ArduPilot Rover mode numbers
-MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL", 15: "GUIDED",
-              16: "INITIALISING"}
 FAILSAFE_MODES = {"loiter": MODE_LOITER, "hold": MODE_HOLD}
 
 

@@ -37,13 +37,13 @@ from onboard.node import HullFix
 from usv_common.geo import Origin
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import PACK_ERRORS, PackCounters, pack_with_seq
+from usv_common.mavlink.ids import COMPANION_COMPONENT  # noqa: F401  (re-exported for the onboard's users)
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
 TYPE_MASK_SPEED_YAW_RATE = 1511   # use vx, vy, yaw_rate; ignore position, accel, yaw
 MAV_FRAME_BODY_NED = 8
-COMPANION_COMPONENT = 191         # MAV_COMP_ID_ONBOARD_COMPUTER
 GCS_TYPES = {6}                   # MAV_TYPE_GCS: not a vehicle
 MAX_REQUESTERS = 16               # GCS components whose requests are relayed under their own ids
 

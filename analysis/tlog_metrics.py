@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.lockstep import RunRecord
-from groundstation.metrics import compute_metrics
+from simulation.lockstep import RunRecord
+from analysis.metrics import compute_metrics
 from groundstation.reference import GoalPath, WaypointPath
 from groundstation.scenario import Scenario
-from onboard.inbox import GS_SYSID
+from usv_common.mavlink.ids import GS_SYSID
 from usv_common.mavlink.codec import ShapeAssembler
 from usv_common.mavlink.tlog import read_tlog
 from usv_common.messages import Health, MissionState, ShapeAnnouncement

@@ -22,7 +22,7 @@ Definitions (SI; all distances hull centre to hull centre unless stated):
   formation was within tolerance (the paper's Figure 22b); null without
   obstacles.
 - encounters: one entry per moving obstacle, {obstacle, situation,
-  passed_side, cpa_m, compliant} (groundstation/encounters.py).
+  passed_side, cpa_m, compliant} (analysis/encounters.py).
 - decisions: the ground station's planner decisions, "t=... s: ..." (text).
 - reference_distance_error_m: largest | |hull - reference| - design | over the
   steady window (the paper's figures 13 and 16).
@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.encounters import encounter_metrics
-from groundstation.lockstep import RunRecord
+from analysis.encounters import encounter_metrics
+from simulation.lockstep import RunRecord
 from groundstation.reference import GoalPath, WaypointPath
 
 STEADY_EXCLUDE_S = 30.0
@@ -53,7 +53,7 @@ SINGLE_FORM_TOL_M = 0.5
 AVOIDANCE_RANGE_M = 10.0
 
 
-def _design(rec: RunRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def design_distances(rec: RunRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Pair index arrays, design pair distances (T, P) and design reference distances (T, N)."""
     n = rec.hull_xy.shape[1]
     ii, jj = np.triu_indices(n, k=1)
@@ -91,7 +91,7 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
     """The metrics dictionary of one run (the keys of the JSON output)."""
     t = rec.t_s
     n = rec.hull_xy.shape[1]
-    ii, jj, d_pair, d_ref = _design(rec)
+    ii, jj, d_pair, d_ref = design_distances(rec)
     dist = np.hypot(*(rec.hull_xy[:, ii] - rec.hull_xy[:, jj]).transpose(2, 0, 1)) if len(ii) else np.zeros((len(t), 0))
     pair_err = np.abs(dist - d_pair)
     tol = np.maximum(0.1, 0.02 * d_pair)

@@ -24,7 +24,8 @@ from groundstation.station import (
     request_shape,
     start_mission,
 )
-from onboard.inbox import GS_SYSID, FleetInbox
+from onboard.inbox import FleetInbox
+from usv_common.mavlink.ids import GS_SYSID
 from onboard.node import HullFix, NodeState, advance_frame, node_step
 from sim_vehicle import hull as hullsim
 from sim_vehicle import plant, sensors, water
@@ -78,7 +79,7 @@ def decisions_of(gs: object) -> list:
 
 
 def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
-    """Run one scenario to its duration; return the record (metrics: groundstation.metrics)."""
+    """Run one scenario to its duration; return the record (metrics: analysis.metrics)."""
     seed = sc.seed if seed is None else seed
     p = sc.params
     rng = np.random.default_rng(seed + 1_000_003)  # sensor noise stream, separate from the start draw
