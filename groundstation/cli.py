@@ -264,16 +264,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     from usv_common.clock import MonotonicClock, ScaledClock
     from usv_common.mavlink.fleet_link import FleetSocket
     from usv_common.mavlink.tlog import TlogWriter
+    from usv_common.mavlink.transports import open_fleet_link
 
     from groundstation import control as ctl
-    from usv_common.connection import check_connection
+    from usv_common.connection import check_connection, check_fleet_connection
 
     sc = load_scenario(args.mission, args.setting)
     if not args.speedup > 0:
         print("usv-gs run: --speedup must be > 0", file=sys.stderr)
         return EXIT_USAGE
     # every link checked before anything opens (ConfigError: exit 2); the control link is for local users only
-    check_connection(args.fleet, "--fleet", "", ("udpin", "udpout"), allow_port_0=True)
+    check_fleet_connection(args.fleet, "--fleet", "", allow_port_0=True)
     check_connection(args.control, "--control", "", ("udpin",), allow_port_0=True, loopback_only=True)
     if args.gcs != "none":
         check_connection(args.gcs, "--gcs", "", ("udpin", "udpout"), allow_port_0=True)
@@ -294,7 +295,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         from usv_common.mavlink.signing import load_key
         key = load_key(args.key)      # ConfigError (exit 2) for a missing, malformed or readable key file
     try:
-        fleet = FleetSocket(args.fleet, key=key)
+        fleet = open_fleet_link(args.fleet, key=key)
     except OSError as exc:
         print(f"usv-gs run: cannot open the fleet link {args.fleet}: {exc}", file=sys.stderr)
         return EXIT_FAIL
@@ -726,7 +727,9 @@ def _file_log(path: object) -> None:
 def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission or scenario YAML (its mission part is used)")
     p.add_argument("--fleet", default="udpin:127.0.0.1:14600",
-                   help="fleet link to bind (udpin:HOST:PORT; port 0 lets the OS choose and prints it)")
+                   help="fleet link: udpin:HOST:PORT to bind (port 0 lets the OS choose and prints it); on a "
+                        "radio serial:DEVICE:BAUD, udpbcast:ADDR:PORT, mcast:GROUP:PORT[:IFACE_ADDR] or "
+                        "udpmesh:HOST:PORT (shared media: each packet sent once, no forwarding)")
     p.add_argument("--setting", choices=("default", "paper"), default=None, help="override the file's setting")
     p.add_argument("--speedup", type=_number(0.0, 1000.0, "--speedup", lo_open=True), default=1.0, help="SITL only: run the clock S times faster (same S for every process)")
     p.add_argument("--run-dir", default="runs/gs", help="folder for the log and the tlog")

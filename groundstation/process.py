@@ -5,9 +5,11 @@ announce the formation origin and shape until every vessel acknowledges;
 start (the optimal slot assignment is announced and acknowledged first);
 run the reference guidance / DWA at a fixed rate, broadcasting the virtual
 structure each tick; end after the mission's duration (the vessels are told
-DONE and hold).  Vessel states are forwarded to the other vessels (MAVLink
-routing: a broadcast message goes out on every link but the one it came
-in on).  Every message sent and received is recorded to a .tlog.
+DONE and hold).  On a point-to-point fleet link (udpin) vessel states are
+forwarded to the other vessels (MAVLink routing: a broadcast message goes
+out on every link but the one it came in on); on a shared medium (a radio:
+``fleet.shared``) each packet is sent once and nothing is forwarded, the
+vessels hear each other.  Every message sent and received is recorded to a .tlog.
 """
 from __future__ import annotations
 
@@ -145,6 +147,9 @@ class GroundStation:
 
     def _send_all(self, packet: bytes, skip: int | None = None) -> None:
         self._record(packet)
+        if self.fleet.shared:   # one packet on the air reaches every vessel
+            self.fleet.send(packet)
+            return
         for v in self.vessels.values():
             if v.addr is not None and v.vessel != skip:
                 self.fleet.send(packet, v.addr)
@@ -204,6 +209,8 @@ class GroundStation:
                     vl.acked_version = int(msg.version)
 
     def _send_all_forward(self, raw: bytes, src: int) -> None:
+        if self.fleet.shared:   # the other vessels heard it themselves
+            return
         for v in self.vessels.values():
             if v.addr is not None and v.vessel != src:
                 self.fleet.send(raw, v.addr)

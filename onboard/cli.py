@@ -40,7 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("config", help="onboard config YAML (vessel, vehicle, fleet, params); see config/onboard.example.yaml")
     p.add_argument("--vehicle", default=None, help="override the config's vehicle connection string")
-    p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT)")
+    p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT; a radio: serial:DEVICE:BAUD, "
+                   "udpbcast:ADDR:PORT, mcast:GROUP:PORT[:IFACE_ADDR], udpmesh:HOST:PORT)")
     p.add_argument("--key", default=None, metavar="FILE", help="fleet signing key file (overrides the config's key_file)")
     p.add_argument("--speedup", type=float, default=1.0, help="SITL only: run the clock S times faster (same S as usv-sim)")
     p.add_argument("--duration", type=float, default=None, help="exit after this many (simulated) seconds; default: run until stopped")
@@ -123,12 +124,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.speedup > 0:
         print("usv-onboard: --speedup must be > 0", file=sys.stderr)
         return EXIT_USAGE
-    from onboard.config import FLEET_MODES, VEHICLE_MODES
-    from usv_common.connection import check_connection
+    from onboard.config import VEHICLE_MODES
+    from usv_common.connection import check_connection, check_fleet_connection
     try:
         vehicle = check_connection(args.vehicle, "--vehicle", "", VEHICLE_MODES, serial=True).text \
             if args.vehicle is not None else cfg.vehicle
-        fleet = check_connection(args.fleet, "--fleet", "", FLEET_MODES).text if args.fleet is not None else cfg.fleet
+        fleet = check_fleet_connection(args.fleet, "--fleet", "").text if args.fleet is not None else cfg.fleet
     except ConfigError as exc:
         print(f"usv-onboard: refused: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -140,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from onboard.process import Onboard
     from onboard.vehicle import VehicleLink
     from usv_common.clock import MonotonicClock, ScaledClock
-    from usv_common.mavlink.fleet_link import FleetSocket
+    from usv_common.mavlink.transports import open_fleet_link
 
     key = None
     key_file = args.key or cfg.key_file
@@ -150,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             key = load_key(key_file)
         # the signing stream table survives a restart: a replay of what this vessel accepted before is refused
         streams = f"{key_file}.onboard-{cfg.vessel}.streams" if key_file else None
-        fleet_sock = FleetSocket(fleet, key=key, stream_state_path=streams)
+        fleet_sock = open_fleet_link(fleet, key=key, stream_state_path=streams)
     except ConfigError as exc:
         print(f"usv-onboard: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -23,7 +23,7 @@ from onboard.inbox import GS_SYSID
 from onboard.node import NodeConfig, NodeParams
 from onboard.tracking import TrackingParams
 from onboard.virtual_leader import LeaderParams
-from usv_common.connection import check_connection
+from usv_common.connection import check_connection, check_fleet_connection
 from usv_common.errors import ConfigError
 from usv_common.params import brief, build, param, read_yaml
 from usv_common.vessel import VesselLimits
@@ -35,7 +35,7 @@ MAX_VESSELS = GS_SYSID - 1
 MAX_VESSEL_INDEX = MAX_VESSELS - 1
 # The links the onboard process can open: the autopilot through pymavlink, the fleet through FleetSocket.
 VEHICLE_MODES = ("udpin", "udpout", "udp", "tcp", "tcpin")
-FLEET_MODES = ("udpout", "udpin")
+FLEET_MODES = ("udpout", "udpin")   # point to point; radios too: usv_common.connection.check_fleet_connection
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def parse_onboard(data: Any, source: str) -> OnboardConfig:
         raise ConfigError(source, "vessel", f"expected an integer in [0, {MAX_VESSEL_INDEX}] (system id = vessel + 1; "
                           f"{GS_SYSID} is the ground station's), got {brief(vessel)}")
     conns = {"vehicle": check_connection(data.get("vehicle"), source, "vehicle", VEHICLE_MODES, serial=True).text,
-             "fleet": check_connection(data.get("fleet"), source, "fleet", FLEET_MODES).text}
+             "fleet": check_fleet_connection(data.get("fleet"), source, "fleet").text}
     key_file = data.get("key_file")
     if key_file is not None and (not isinstance(key_file, str) or not key_file):
         raise ConfigError(source, "key_file", f"expected the path of the fleet key file, got {brief(key_file)}")

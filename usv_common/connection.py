@@ -99,3 +99,102 @@ def check_connection(text: object, source: str, key: str, modes: tuple[str, ...]
         raise ConfigError(source, key, f"{text!r}: this link is for local users only; its host must be "
                           "127.0.0.1 (or another loopback address)")
     return Endpoint(text, mode, host, port)
+
+
+# ---------------------------------------------------------------- the fleet link
+# point to point (loopback SITL, a UDP hub of one's own) and the shared media of real radios
+FLEET_POINT_MODES = ("udpin", "udpout")
+FLEET_SHARED_MODES = ("serial", "udpbcast", "mcast", "udpmesh")
+FLEET_FORMS = ("udpin:HOST:PORT, udpout:HOST:PORT, serial:DEVICE:BAUD, udpbcast:ADDR:PORT, "
+               "mcast:GROUP:PORT[:IFACE_ADDR] or udpmesh:HOST:PORT")
+_FLEET_SERIAL = re.compile(r"^serial:(?P<dev>/dev/[A-Za-z0-9_./+-]+|COM[0-9]{1,3}):(?P<baud>[^:]*)$")
+_FLEET_MCAST = re.compile(r"^mcast:(?P<group>[^:]*):(?P<port>[^:]*)(:(?P<iface>[^:]*))?$")
+_FLEET_NET = re.compile(r"^(?P<mode>udpbcast|udpmesh):(?P<host>[^:]*):(?P<port>[^:]*)$")
+BAUD_RANGE = (50, 20_000_000)
+
+
+@dataclass(frozen=True)
+class FleetEndpoint:
+    """A checked fleet link: mode, host (or device, or group), port (or baud), multicast interface address."""
+
+    text: str
+    mode: str
+    host: str
+    port: int
+    iface: str = ""
+
+    @property
+    def shared(self) -> bool:
+        """True for a shared medium (every node hears every packet once): serial, udpbcast, mcast, udpmesh."""
+        return self.mode in FLEET_SHARED_MODES
+
+
+def _ipv4(text: str, what: str, conn: str, source: str, key: str) -> ipaddress.IPv4Address:
+    try:
+        return ipaddress.IPv4Address(text)
+    except ValueError:
+        raise ConfigError(source, key, f"{what} {text[:64]!r} is not an IPv4 address (four numbers 0-255) "
+                          f"in {conn[:100]!r}") from None
+
+
+def _port(text: str, conn: str, source: str, key: str, lo: int = 1) -> int:
+    if not re.fullmatch(r"[0-9]{1,5}", text):
+        raise ConfigError(source, key, f"port {text[:16]!r} is not a number in {conn[:100]!r}")
+    port = int(text)
+    if not lo <= port <= 65535:
+        raise ConfigError(source, key, f"port {port} out of range [{lo}, 65535] in {conn[:100]!r}")
+    return port
+
+
+def check_fleet_connection(text: object, source: str, key: str, allow_port_0: bool = False) -> FleetEndpoint:
+    """The FleetEndpoint of a fleet link string, or ConfigError(source, key, reason).
+
+    ``serial:DEVICE:BAUD``: a telemetry radio (DEVICE /dev/... or COMn, BAUD 50-20000000).
+    ``udpbcast:ADDR:PORT``: IP broadcast to ADDR (an IPv4 address; every node binds PORT).
+    ``mcast:GROUP:PORT[:IFACE_ADDR]``: IP multicast, GROUP in 224.0.0.0/4, joined on the interface
+    with IFACE_ADDR (default: the system's choice; 127.0.0.1 for a test on loopback).
+    ``udpmesh:HOST:PORT``: a hub that repeats each datagram to every other node.
+    ``udpin``/``udpout``: point to point, as check_connection (allow_port_0 for udpin).
+    Shared media need a real port: every node must agree on it.
+    """
+    if not isinstance(text, str) or not text:
+        raise ConfigError(source, key, f"expected a connection string, got {text!r:.100}")
+    if len(text) > 300:
+        raise ConfigError(source, key, f"expected {FLEET_FORMS}, got a string of {len(text)} characters")
+    mode = text.split(":", 1)[0]
+    if mode == "serial":
+        s = _FLEET_SERIAL.match(text)
+        if not s:
+            raise ConfigError(source, key, f"expected serial:DEVICE:BAUD (DEVICE /dev/... or COMn), got {text!r}")
+        if not re.fullmatch(r"[0-9]{1,8}", s["baud"]):
+            raise ConfigError(source, key, f"baud rate {s['baud'][:16]!r} is not a number in {text!r}")
+        baud = int(s["baud"])
+        if not BAUD_RANGE[0] <= baud <= BAUD_RANGE[1]:
+            raise ConfigError(source, key, f"baud rate {baud} out of range [{BAUD_RANGE[0]}, {BAUD_RANGE[1]}] "
+                              f"in {text!r}")
+        return FleetEndpoint(text, "serial", s["dev"], baud)
+    if mode == "mcast":
+        m = _FLEET_MCAST.match(text)
+        if not m:
+            raise ConfigError(source, key, f"expected mcast:GROUP:PORT[:IFACE_ADDR], got {text[:100]!r}")
+        group = _ipv4(m["group"], "group", text, source, key)
+        if not group.is_multicast:
+            raise ConfigError(source, key, f"group {group} is not a multicast address (224.0.0.0/4) in {text!r}")
+        iface = m["iface"] or ""
+        if m["iface"] is not None:
+            _ipv4(iface, "interface address", text, source, key)
+        return FleetEndpoint(text, "mcast", str(group), _port(m["port"], text, source, key), iface)
+    if mode in ("udpbcast", "udpmesh"):
+        n = _FLEET_NET.match(text)
+        if not n:
+            raise ConfigError(source, key, f"expected {mode}:{'ADDR' if mode == 'udpbcast' else 'HOST'}:PORT, "
+                              f"got {text[:100]!r}")
+        if mode == "udpbcast":
+            _ipv4(n["host"], "broadcast address", text, source, key)
+        else:
+            _check_host(n["host"], text, source, key)
+        return FleetEndpoint(text, mode, n["host"], _port(n["port"], text, source, key))
+    if mode in FLEET_POINT_MODES:
+        e = check_connection(text, source, key, FLEET_POINT_MODES, allow_port_0=allow_port_0)
+        return FleetEndpoint(e.text, e.mode, e.host, e.port)
+    raise ConfigError(source, key, f"expected {FLEET_FORMS}, got {text[:100]!r}")

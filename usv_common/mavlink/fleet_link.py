@@ -47,7 +47,7 @@ import re
 import socket
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from usv_common.errors import ConfigError
 from usv_common.mavlink import dialect
@@ -81,6 +81,13 @@ class LinkCounters:
     rx_refused_address: int = 0   # udpout: datagrams from an address other than the remote, dropped unparsed
     rx_prefiltered: int = 0    # datagrams dropped by the cheap checks before parsing (also counted by reason)
     rx_deferred: int = 0       # polls that stopped on their budget with datagrams possibly still queued
+    # shared media (usv_common.mavlink.transports): serial radios, broadcast, multicast, a mesh hub
+    rx_duplicate: int = 0      # exact copies of a packet accepted within the duplicate window, dropped unparsed
+    rx_own_echo: int = 0       # our own packets heard back (multicast loop, broadcast), dropped unparsed
+    rx_radio_status: int = 0   # serial: RADIO_STATUS frames taken by the link (flow control only, not returned)
+    rx_garbage_bytes: int = 0  # serial: bytes skipped between frames (noise, bad CRC, unknown ids)
+    tx_dropped: int = 0        # packets not sent: the output buffer was full (a radio's buffer is finite)
+    tx_dropped_bytes: int = 0
 
     @property
     def rx_rejected_signing(self) -> int:
@@ -110,20 +117,13 @@ class FleetSocket:
     RECV_BUDGET_S = 0.003             # CPU time one recv() may spend (checked every BUDGET_STRIDE datagrams)
     BUDGET_STRIDE = 32
 
+    shared = False            # a point-to-point link: one peer per address (see transports for shared media)
+    radio_status: Any = None  # serial radios only (transports.RadioStatus)
+
     def __init__(self, connection: str, mod: Any = None, *, key: bytes | None = None, link_id: int = 0,
                  stream_state_path: str | None = None) -> None:
         self.mode, host, port = parse_connection(connection)
-        self.mod = mod if mod is not None else dialect.load()
-        self.rx = self.mod.MAVLink(None)
-        self.rx.robust_parsing = True
-        self.counters = LinkCounters()
-        self._key = key
-        self.link_id = link_id
-        # checks only: this parser never packs
-        self.signing: SigningState | None = (enable_signing(self.rx, key, link_id, sign_outgoing=False,
-                                                            state_path=stream_state_path)
-                                             if key is not None else None)
-        self._warned_tx_unsigned = False
+        self._init_common(mod, key, link_id, stream_state_path)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.remote: Addr | None = None
@@ -138,6 +138,25 @@ class FleetSocket:
                 self.remote = self.sock.getpeername()[:2]
             except OSError as exc:   # e.g. no route yet: filter by address in recv() instead
                 log.info("fleet link %s: not connected (%s); filtering by address", connection, exc)
+
+    def _init_common(self, mod: Any, key: bytes | None, link_id: int, stream_state_path: str | None,
+                     allow_unsigned: Callable[[int], bool] | None = None) -> None:
+        """The parser, the counters and the signature check, shared by every transport."""
+        self.mod = mod if mod is not None else dialect.load()
+        self.rx = self.mod.MAVLink(None)
+        self.rx.robust_parsing = True
+        self.counters = LinkCounters()
+        self._key = key
+        self.link_id = link_id
+        # checks only: this parser never packs
+        self.signing: SigningState | None = (enable_signing(self.rx, key, link_id, sign_outgoing=False,
+                                                            state_path=stream_state_path,
+                                                            allow_unsigned=allow_unsigned)
+                                             if key is not None else None)
+        self._warned_tx_unsigned = False
+
+    def _accepted(self, data: bytes) -> None:
+        """A datagram that gave at least one message (shared media remember it, to drop copies)."""
 
     @property
     def address(self) -> str:
@@ -232,34 +251,36 @@ class FleetSocket:
                 c.rx_bad += 1
                 msgs = []
             self._reset()
+            good = 0
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
                     if getattr(m, "reason", "") != "Invalid signature":
                         c.rx_bad += 1
                     continue
                 c.rx_messages += 1
+                good += 1
                 out.append((m, addr))
+            if good:
+                self._accepted(data)
             parsed += 1
             if parsed >= self.MAX_PARSED_PER_POLL:
                 c.rx_deferred += 1
                 break
+        self._sync_signing_counters()
+        return out
+
+    def _sync_signing_counters(self) -> None:
         if self.signing is not None:
-            sc = self.signing.counters
+            c, sc = self.counters, self.signing.counters
             c.rx_unsigned, c.rx_bad_signature, c.rx_replayed, c.rx_stale, c.rx_unknown_id = (
                 sc.unsigned, sc.bad_signature, sc.replayed, sc.stale, sc.unknown_id)
-        return out
 
     def send(self, data: bytes, addr: Addr | None = None) -> None:
         """Send one datagram to addr (or the fixed remote); errors are counted, not raised."""
         target = addr if addr is not None else self.remote
         if target is None or not data:   # b"": a message the codec could not pack (counted there)
             return
-        if self._key is not None and not is_signed_frame(data):
-            self.counters.tx_unsigned += 1
-            if not self._warned_tx_unsigned:
-                self._warned_tx_unsigned = True
-                log.warning("fleet link has a key but is sending unsigned packets: sign the codec "
-                            "(FleetSocket.sign_outgoing(codec.mav))")
+        self._check_tx_signed(data)
         try:
             self.sock.sendto(data, target)
             self.counters.tx_datagrams += 1
@@ -267,6 +288,14 @@ class FleetSocket:
         except OSError as exc:
             self.counters.tx_errors += 1
             log.debug("fleet send to %s: %s", target, exc)
+
+    def _check_tx_signed(self, data: bytes) -> None:
+        if self._key is not None and not is_signed_frame(data):
+            self.counters.tx_unsigned += 1
+            if not self._warned_tx_unsigned:
+                self._warned_tx_unsigned = True
+                log.warning("fleet link has a key but is sending unsigned packets: sign the codec "
+                            "(FleetSocket.sign_outgoing(codec.mav))")
 
     def close(self) -> None:
         if self.signing is not None:
