@@ -33,7 +33,7 @@ import yaml
 
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullParams
-from sim_vehicle.link import Link
+from sim_vehicle.link import PTY_LINK, Link
 from sim_vehicle.params import ParamTable, ServerParams, apply_stored, read_param_file, write_param_file
 from sim_vehicle.server import Home, VehicleServer
 from sim_vehicle.vehicle import SimVehicle, SystemClock, close_all, initial_state, run
@@ -196,6 +196,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--link", action="append", default=None,
                    help=f"pymavlink connection string (default {DEFAULT_LINK}); given once, its port is "
                         "instance 0's and moves by 10 per instance; given once per hull, used as is")
+    p.add_argument("--pty", action="store_true",
+                   help="serve each hull's MAVLink on a new pseudo-terminal (a serial autopilot); its slave path "
+                        "(e.g. /dev/pts/7) is printed as the link: open it as /dev/pts/7,57600")
     p.add_argument("--auto-offset-line", type=parse_offset_line, default=None, metavar="BEARING,DISTANCE",
                    help="place instance i at i*DISTANCE m along BEARING deg from --home")
     p.add_argument("--config", default=None, help="YAML of HullParams overrides (and an 'autopilot:' section)")
@@ -225,7 +228,10 @@ def plan_hulls(args: argparse.Namespace) -> list[HullSpec]:
     """The hulls to start, with their system ids, links and homes."""
     if not 1 <= args.count <= 250 or args.instance + args.count > 255:
         raise SimConfigError("--count", str(args.count), "need 1 <= count and instance + count <= 255")
-    links = args.link or [DEFAULT_LINK]
+    pty = getattr(args, "pty", False)
+    if pty and args.link:
+        raise SimConfigError("--pty", "", "give --pty or --link, not both")
+    links = [PTY_LINK] * args.count if pty else args.link or [DEFAULT_LINK]
     if len(links) not in (1, args.count):
         raise SimConfigError("--link", str(len(links)), f"give --link once or {args.count} times")
     specs = []

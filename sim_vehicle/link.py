@@ -2,15 +2,20 @@
 
 :class:`Link` wraps a pymavlink connection (any connection string), forced to
 MAVLink 2 without touching pymavlink's module globals; malformed bytes are
-counted, never raised.
+counted, never raised.  ``pty`` (PTY_LINK) makes a new pseudo-terminal instead:
+the vehicle serves its MAVLink on the master end and a companion computer opens
+the slave (``Link.address``, e.g. /dev/pts/7) as it would the autopilot's UART.
 """
 from __future__ import annotations
 
+import errno
 import logging
 import math
+import os
 import time
+import tty
 from dataclasses import dataclass
-from typing import Callable, TypeAlias
+from typing import Any, Callable, TypeAlias
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -20,6 +25,7 @@ log = logging.getLogger(__name__)
 Message: TypeAlias = mavlink2.MAVLink_message
 COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1  # 1, as ArduPilot's autopilot
 WARN_INTERVAL_S = 5.0                 # between repeats of one warning (s of the caller's clock)
+PTY_LINK = "pty"                      # the connection string of a new pseudo-terminal (POSIX)
 
 
 class RateLimitedWarning:
@@ -53,6 +59,63 @@ class LinkStats:
     bad_packets: int = 0
     unknown_ids: int = 0
     io_errors: int = 0
+    tx_dropped: int = 0               # pty: packets not written, the other end not reading (a full UART buffer)
+
+
+class PtyPort:
+    """The master end of a new raw pseudo-terminal, a stand-in for the autopilot's serial port.
+
+    The slave is held open here too, so the master reads nothing (rather than
+    EIO) until a companion opens the slave path.  Reads and writes never block:
+    what the other end does not read queues up to OUT_BUFFER_BYTES, then whole
+    packets are dropped and counted, as a UART's transmit buffer overflows.
+    """
+
+    OUT_BUFFER_BYTES = 8192
+
+    def __init__(self, stats: LinkStats) -> None:
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)            # no echo, no line editing: a byte stream
+        os.set_blocking(self.master, False)
+        self.slave_path = os.ttyname(self._slave)
+        self._stats = stats
+        self._out = bytearray()
+
+    def recv(self, n: int = 65536) -> bytes:
+        self._flush()
+        try:
+            return os.read(self.master, n)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError as exc:
+            if exc.errno == errno.EIO:     # no one at the other end
+                return b""
+            raise
+
+    def write(self, buf: bytes) -> None:
+        if len(self._out) + len(buf) > self.OUT_BUFFER_BYTES:
+            self._stats.tx_dropped += 1
+        else:
+            self._out += buf
+        self._flush()
+
+    def _flush(self) -> None:
+        while self._out:
+            try:
+                n = os.write(self.master, self._out)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:
+                if exc.errno != errno.EIO:
+                    raise
+                return
+            if n <= 0:
+                return
+            del self._out[:n]
+
+    def close(self) -> None:
+        os.close(self.master)
+        os.close(self._slave)
 
 
 class Link:
@@ -71,7 +134,8 @@ class Link:
         self.stats = LinkStats()
         self._monotonic = monotonic
         self._warn_bad = RateLimitedWarning(WARN_INTERVAL_S)
-        conn = mavutil.mavlink_connection(connection, source_system=sysid, source_component=compid)
+        conn: Any = PtyPort(self.stats) if connection == PTY_LINK else \
+            mavutil.mavlink_connection(connection, source_system=sysid, source_component=compid)
         conn.mav = mavlink2.MAVLink(conn, srcSystem=sysid, srcComponent=compid)
         conn.mav.robust_parsing = True  # bad bytes come back as BAD_DATA, not exceptions
         conn.WIRE_PROTOCOL_VERSION = "2.0"
@@ -90,6 +154,8 @@ class Link:
         if isinstance(conn, mavutil.mavtcpin):
             host, port = conn.listen.getsockname()[:2]
             return f"{scheme}:{host}:{port}"
+        if isinstance(conn, PtyPort):
+            return conn.slave_path
         return self.connection
 
     def poll(self) -> list[Message]:
