@@ -371,7 +371,8 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"forwarded_bytes {c.forwarded_bytes} announce_bytes {c.announce_bytes} rejected {sum(c.rejected.values())} "
           f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} unsigned {getattr(fc, 'rx_unsigned', 0)} "
           f"bad_signature {getattr(fc, 'rx_bad_signature', 0)} replayed {getattr(fc, 'rx_replayed', 0)} "
-          f"gcs_rejected {gs.link_rejections().get('gcs', 0)} control_rejected {gs.link_rejections()['control']}",
+          f"gcs_rejected {gs.link_rejections().get('gcs', 0)} control_rejected {gs.link_rejections()['control']} "
+          f"fleet_shared {int(fleet.shared)} rx_duplicate {fc.rx_duplicate} tx_dropped {fc.tx_dropped}",
           flush=True)
     if gs.recording_failed:
         # stdout: usv-sitl reads it; the mission itself went on

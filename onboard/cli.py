@@ -190,7 +190,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"max_cmd_speed {node.counters.max_cmd_speed_m_s:.3f} max_cmd_yaw_rate {node.counters.max_cmd_yaw_rate_rad_s:.3f} "
               f"feeds_slow {node.counters.extra.get('feeds_slow', 0)} "
               f"gcs_rate_requests_kept {node.counters.extra.get('gcs_rate_requests_kept', 0)} "
-              f"gcs_rate_requests_restored {node.counters.extra.get('gcs_rate_requests_restored', 0)}",
+              f"gcs_rate_requests_restored {node.counters.extra.get('gcs_rate_requests_restored', 0)} "
+              f"fleet_shared {int(fleet_sock.shared)} rx_duplicate {fc.rx_duplicate} tx_dropped {fc.tx_dropped}",
               flush=True)
         link.close()
         fleet_sock.close()

@@ -377,7 +377,7 @@ class SerialFleetLink(_SharedMixin, FleetSocket):
             want -= len(data)
         frames = self.framer.frames(self.MAX_PARSED_PER_POLL)
         c.rx_garbage_bytes = self.framer.garbage_bytes
-        addr = self.remote
+        addr: Addr = (self.device, 0)
         for k, frame in enumerate(frames):
             if k % self.BUDGET_STRIDE == self.BUDGET_STRIDE - 1 and time.perf_counter() - t0 > self.RECV_BUDGET_S:
                 # the rest go back to the front of the buffer, in order, for the next call
