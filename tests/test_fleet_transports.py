@@ -225,6 +225,62 @@ def test_serial_packet_split_across_reads_is_joined(radio: tuple[Pty, SerialFlee
     assert link.counters.rx_garbage_bytes == 0 and link.counters.rx_bad == 0
 
 
+@pytest.mark.parametrize("limit, budget_s, first", [(16, 1.0, 16), (256, 0.0, SerialFleetLink.BUDGET_STRIDE - 1)])
+def test_serial_flood_is_read_in_bounded_polls_and_nothing_is_lost(radio: tuple[Pty, SerialFleetLink], limit: int,
+                                                                    budget_s: float, first: int) -> None:
+    """A poll parses at most MAX_PARSED_PER_POLL frames and stops on its time budget; the rest wait, in order."""
+    pty, link = radio
+    link.MAX_PARSED_PER_POLL, link.RECV_BUDGET_S = limit, budget_s
+    gs = signed_codec(GS_SYSID, 190)
+    stream = b"".join(structure_packet(gs, 0.01 * (k + 1)) for k in range(60))   # ~5 kB, within the pty's buffer
+    os.write(pty.master, stream)
+    time.sleep(0.05)
+    got = [m for m, _ in link.recv()]
+    assert len(got) == first and link.counters.rx_deferred == 1 and link.counters.rx_bytes <= link.MAX_BYTES_PER_POLL
+    got += wait_for(link, lambda out: len(got) + len(out) >= 60)
+    assert [m.time_usec for m in got] == [10_000 * (k + 1) for k in range(60)]
+    assert link.counters.rx_replayed == 0 and link.counters.rx_garbage_bytes == 0
+
+
+def test_onboard_config_takes_a_radio_fleet_link(tmp_path: Any) -> None:
+    import yaml
+
+    from groundstation.scenario import load_scenario
+    from onboard.config import load_onboard
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    sc = load_scenario(os.path.join(root, "config", "scenarios", "three_line.yaml"))
+    path = tmp_path / "onboard.yaml"
+    for fleet in ("serial:/dev/ttyUSB0:57600", "mcast:239.255.0.1:14600", "udpmesh:10.0.0.1:14600"):
+        path.write_text(yaml.safe_dump(sc.onboard_document(0, "/dev/serial0,921600", fleet)))
+        assert load_onboard(str(path)).fleet == fleet
+    path.write_text(yaml.safe_dump(sc.onboard_document(0, "/dev/serial0,921600", "serial:/dev/ttyUSB0:9")))
+    with pytest.raises(ConfigError, match="fleet: baud rate 9 out of range"):
+        load_onboard(str(path))
+
+
+@pytest.mark.parametrize("fleet, code, says", [
+    ("serial:/dev/ttyUSB0", 2, "expected serial:DEVICE:BAUD"),
+    ("serial:/dev/usv-no-such-radio:57600", 1, "cannot open the fleet link serial:/dev/usv-no-such-radio:57600"),
+])
+def test_usv_onboard_refuses_a_bad_radio_link_clearly(tmp_path: Any, fleet: str, code: int, says: str) -> None:
+    import subprocess
+    import sys
+
+    import yaml
+
+    from groundstation.scenario import load_scenario
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    sc = load_scenario(os.path.join(root, "config", "scenarios", "three_line.yaml"))
+    path = tmp_path / "onboard.yaml"
+    path.write_text(yaml.safe_dump(sc.onboard_document(0, "udpout:127.0.0.1:9", "udpout:127.0.0.1:9")))
+    out = subprocess.run([sys.executable, "-m", "onboard.cli", str(path), "--fleet", fleet, "--duration", "1"],
+                         capture_output=True, text=True, timeout=60, env=dict(os.environ, PYTHONPATH=root))
+    assert out.returncode == code and says in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr
+
+
 def test_serial_output_buffer_overflow_is_counted_not_blocking() -> None:
     pty = Pty()
     link = open_fleet_link(f"serial:{pty.path}:57600", key=KEY)

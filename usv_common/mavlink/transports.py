@@ -35,11 +35,15 @@ to FleetSocket's checks (signing, flood budgets, counters; see fleet_link):
   rx_radio_status; recv() never returns a RADIO_STATUS: it only informs flow
   control.
 
-Identity on a shared medium: the fleet key is shared, so a node holding it
-could sign packets under any system id; the receivers' source checks
-(onboard.inbox: the ground station's system id, a state's system id matching
-its vessel) are what is left, as on a point-to-point link whose peer holds
-the key.
+Identity on a shared medium: the receivers' source checks hold as on a
+point-to-point link (onboard.inbox: structure, shape, origin and commands only
+from the ground station's system id, a GCS's requests only from 250 and above,
+a state only when its system id matches its vessel; a vessel's own id from
+elsewhere is its echo, dropped).  What a shared medium loses is the ground
+station between the vessels: the fleet key is shared, so a vessel that holds
+it (a compromised boat) can sign packets under the ground station's or a GCS's
+system id and every other vessel hears them, where on udpin the ground station
+would have forwarded only its USV_STATE.  Closing that needs per-node keys.
 """
 from __future__ import annotations
 
