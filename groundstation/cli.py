@@ -294,8 +294,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.key:
         from usv_common.mavlink.signing import load_key
         key = load_key(args.key)      # ConfigError (exit 2) for a missing, malformed or readable key file
+    # before the links: a radio's RADIO_STATUS is stamped on the process's clock
+    clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     try:
-        fleet = open_fleet_link(args.fleet, key=key)
+        fleet = open_fleet_link(args.fleet, key=key, clock=clock.now)
     except OSError as exc:
         print(f"usv-gs run: cannot open the fleet link {args.fleet}: {exc}", file=sys.stderr)
         return EXIT_FAIL
@@ -338,7 +340,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"usv-gs control {name} {control.address}", flush=True)
     if gcs is not None:
         print(f"usv-gs gcs {gcs.sock.address}", flush=True)
-    clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: object) -> None:

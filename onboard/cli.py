@@ -143,6 +143,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from usv_common.clock import MonotonicClock, ScaledClock
     from usv_common.mavlink.transports import open_fleet_link
 
+    # before the links: a radio's RADIO_STATUS is stamped on the process's clock
+    clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     key = None
     key_file = args.key or cfg.key_file
     try:
@@ -151,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             key = load_key(key_file)
         # the signing stream table survives a restart: a replay of what this vessel accepted before is refused
         streams = f"{key_file}.onboard-{cfg.vessel}.streams" if key_file else None
-        fleet_sock = open_fleet_link(fleet, key=key, stream_state_path=streams)
+        fleet_sock = open_fleet_link(fleet, key=key, stream_state_path=streams, clock=clock.now)
     except ConfigError as exc:
         print(f"usv-onboard: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -163,7 +165,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # pymavlink raises many kinds for a bad device
         print(f"usv-onboard: cannot open the vehicle link {vehicle}: {exc}", file=sys.stderr)
         return EXIT_FAIL
-    clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     node = Onboard(cfg.node, link, fleet_sock, clock, cfg.link.state_rate_hz, cfg.link.telemetry_rate_hz,
                    cfg.link.gcs_rate_hz, cfg.link.gcs_status_rate_hz)
     if key is not None:

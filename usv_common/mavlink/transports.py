@@ -38,8 +38,8 @@ to FleetSocket's checks (signing, flood budgets, counters; see fleet_link):
 Identity on a shared medium: the receivers' source checks hold as on a
 point-to-point link (onboard.inbox: structure, shape, origin and commands only
 from the ground station's system id, a GCS's requests only from 250 and above,
-a state only when its system id matches its vessel; a vessel's own id from
-elsewhere is its echo, dropped).  What a shared medium loses is the ground
+a state only when its system id matches its vessel; a state under the
+vessel's own id is ignored).  What a shared medium loses is the ground
 station between the vessels: the fleet key is shared, so a vessel that holds
 it (a compromised boat) can sign packets under the ground station's or a GCS's
 system id and every other vessel hears them, where on udpin the ground station
