@@ -5,8 +5,9 @@ Run: .venv/bin/python benchmarks/bench_fleet_transports.py [--frames N]
 Signed USV_STATE frames (what every vessel sends at 5 Hz) are pushed into one
 link and read back with recv() until all have arrived; the figures are CPU
 microseconds per frame of the receiving side (time.process_time around each
-recv()), and the CPU time of the longest single recv() call (the flood bound: MAX_PARSED_PER_POLL frames, MAX_BYTES_PER_POLL bytes,
-RECV_BUDGET_S).  "garbage" interleaves as many random bytes as frame bytes
+recv()), and the CPU time of the longest single recv() call (the flood bound:
+MAX_PARSED_PER_POLL frames, MAX_BYTES_PER_POLL bytes, RECV_BUDGET_S checked
+every BUDGET_STRIDE frames).  "garbage" interleaves as many random bytes as frame bytes
 (noise on the serial line).  For scale: a 57.6 kbaud radio carries at most
 5,760 B/s, about 60 such frames per second.
 """
@@ -109,7 +110,8 @@ def main() -> int:
     for name, (us, worst_ms, got) in (("serial", serial_case(packets, False)),
                                       ("serial+garbage", serial_case(packets, True)),
                                       ("mcast", mcast_case(packets))):
-        print(f"{name:<15} {us:7.1f} us/frame (CPU)  longest recv {worst_ms:6.2f} ms (CPU)  received {got}/{args.frames}")
+        print(f"{name:<15} {us:7.1f} us/frame (CPU)  longest recv {worst_ms:6.2f} ms (CPU)  "
+              f"received {got}/{args.frames}")
     return 0
 
 

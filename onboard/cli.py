@@ -40,8 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("config", help="onboard config YAML (vessel, vehicle, fleet, params); see config/onboard.example.yaml")
     p.add_argument("--vehicle", default=None, help="override the config's vehicle connection string")
-    p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT; a radio: serial:DEVICE:BAUD, "
-                   "udpbcast:ADDR:PORT, mcast:GROUP:PORT[:IFACE_ADDR], udpmesh:HOST:PORT)")
+    p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT; a "
+                   "radio: serial:DEVICE:BAUD, udpbcast:ADDR:PORT, mcast:GROUP:PORT[:IFACE_ADDR], udpmesh:HOST:PORT)")
     p.add_argument("--key", default=None, metavar="FILE", help="fleet signing key file (overrides the config's key_file)")
     p.add_argument("--speedup", type=float, default=1.0, help="SITL only: run the clock S times faster (same S as usv-sim)")
     p.add_argument("--duration", type=float, default=None, help="exit after this many (simulated) seconds; default: run until stopped")
