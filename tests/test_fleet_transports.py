@@ -211,6 +211,17 @@ def test_serial_garbage_is_counted_and_never_raises(radio: tuple[Pty, SerialFlee
     assert c.rx_messages == 20 and c.rx_garbage_bytes > 0 and c.rx_bad_signature == 0
 
 
+def test_serial_false_start_does_not_hold_back_the_frame_behind_it(radio: tuple[Pty, SerialFleetLink]) -> None:
+    """A noise byte that looks like a magic byte (its 'length' reaching past what arrived) on a quiet link."""
+    pty, link = radio
+    gs = signed_codec(GS_SYSID, 190)
+    # a MAVLink 2 header of a HEARTBEAT 'of 200 bytes': it would need 212 bytes, 90 arrive, then silence
+    noise = bytes([0xFD, 200, 0, 0, 0, 1, 1, 0, 0, 0])
+    os.write(pty.master, noise + structure_packet(gs, 1.0))
+    got = wait_for(link, lambda out: len(out) >= 1, 1.0)
+    assert [m.get_type() for m in got] == ["USV_STRUCTURE"] and link.counters.rx_garbage_bytes == len(noise)
+
+
 def test_serial_packet_split_across_reads_is_joined(radio: tuple[Pty, SerialFleetLink]) -> None:
     pty, link = radio
     gs = signed_codec(GS_SYSID, 190)

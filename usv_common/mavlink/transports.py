@@ -147,46 +147,66 @@ class StreamFramer:
     def feed(self, data: bytes) -> None:
         self.buf += data[:self.room()]
 
+    def _frame_at(self, i: int) -> int:
+        """The length of a whole frame with a good CRC at buf[i], 0 if there is none, -1 if it is incomplete."""
+        buf, n = self.buf, len(self.buf)
+        if buf[i] == MAVLINK2_STX:
+            if n - i < V2_HEADER_LEN:
+                return -1
+            plen, flags = buf[i + 1], buf[i + 2]
+            if flags & ~IFLAG_SIGNED:      # an incompat flag we do not know: not a frame of ours
+                return 0
+            head = V2_HEADER_LEN
+            total = head + plen + CRC_LEN + (SIGNATURE_BLOCK_LEN if flags & IFLAG_SIGNED else 0)
+            msgid = buf[i + 7] | (buf[i + 8] << 8) | (buf[i + 9] << 16)
+        else:
+            if n - i < V1_HEADER_LEN:
+                return -1
+            plen, head = buf[i + 1], V1_HEADER_LEN
+            total = head + plen + CRC_LEN
+            msgid = buf[i + 5]
+        cls = self._map.get(msgid)
+        if cls is None:
+            return 0
+        if n - i < total:
+            return -1                      # at most MAX_FRAME_BYTES: the rest is on its way, or this is noise
+        end = i + head + plen
+        crc = x25crc(bytes(buf[i + 1:end]))
+        crc.accumulate(bytes([cls.crc_extra]))
+        return total if crc.crc == buf[end] | (buf[end + 1] << 8) else 0
+
+    def _next_start(self, i: int) -> int:
+        buf, n = self.buf, len(self.buf)
+        return min(x for x in (buf.find(MAVLINK2_STX, i), buf.find(MAVLINK1_STX, i), n) if x >= 0)
+
+    def _whole_frame_after(self, i: int) -> bool:
+        """A whole, good frame starts after i: the incomplete 'frame' at i was noise (its length was)."""
+        k = self._next_start(i + 1)
+        while k < len(self.buf):
+            if self._frame_at(k) > 0:
+                return True
+            k = self._next_start(k + 1)
+        return False
+
     def frames(self, limit: int) -> list[bytes]:
         """At most limit complete frames from the front of the buffer (the rest stays)."""
         buf = self.buf
         out: list[bytes] = []
         i, n = 0, len(buf)
         while len(out) < limit and i < n:
-            j2, j1 = buf.find(MAVLINK2_STX, i), buf.find(MAVLINK1_STX, i)
-            j = min(x for x in (j2, j1, n) if x >= 0)
+            j = self._next_start(i)
             self.garbage_bytes += j - i
             i = j
             if i >= n:
                 break
-            if buf[i] == MAVLINK2_STX:
-                if n - i < V2_HEADER_LEN:
-                    break
-                plen, flags = buf[i + 1], buf[i + 2]
-                if flags & ~IFLAG_SIGNED:      # an incompat flag we do not know: not a frame of ours
-                    i += 1
-                    self.garbage_bytes += 1
-                    continue
-                head = V2_HEADER_LEN
-                total = head + plen + CRC_LEN + (SIGNATURE_BLOCK_LEN if flags & IFLAG_SIGNED else 0)
-                msgid = buf[i + 7] | (buf[i + 8] << 8) | (buf[i + 9] << 16)
-            else:
-                if n - i < V1_HEADER_LEN:
-                    break
-                plen, head = buf[i + 1], V1_HEADER_LEN
-                total = head + plen + CRC_LEN
-                msgid = buf[i + 5]
-            if n - i < total:
-                break                      # wait for the rest (at most MAX_FRAME_BYTES)
-            cls = self._map.get(msgid)
-            end = i + head + plen
-            if cls is not None:
-                crc = x25crc(bytes(buf[i + 1:end]))
-                crc.accumulate(bytes([cls.crc_extra]))
-                if crc.crc == buf[end] | (buf[end + 1] << 8):
-                    out.append(bytes(buf[i:i + total]))
-                    i += total
-                    continue
+            total = self._frame_at(i)
+            if total > 0:
+                out.append(bytes(buf[i:i + total]))
+                i += total
+                continue
+            if total < 0 and not self._whole_frame_after(i):
+                break                      # wait for the rest
+            # noise, a bad CRC, an unknown id, or a false start with a whole frame behind it: skip one byte
             i += 1
             self.garbage_bytes += 1
         del buf[:i]
