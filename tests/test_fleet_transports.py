@@ -236,7 +236,7 @@ def test_serial_packet_split_across_reads_is_joined(radio: tuple[Pty, SerialFlee
     assert link.counters.rx_garbage_bytes == 0 and link.counters.rx_bad == 0
 
 
-@pytest.mark.parametrize("limit, budget_s, first", [(16, 1.0, 16), (256, 0.0, SerialFleetLink.BUDGET_STRIDE - 1)])
+@pytest.mark.parametrize("limit, budget_s, first", [(16, 1.0, 16), (256, 0.0, SerialFleetLink.BUDGET_STRIDE)])
 def test_serial_flood_is_read_in_bounded_polls_and_nothing_is_lost(radio: tuple[Pty, SerialFleetLink], limit: int,
                                                                     budget_s: float, first: int) -> None:
     """A poll parses at most MAX_PARSED_PER_POLL frames and stops on its time budget; the rest wait, in order."""

@@ -399,20 +399,23 @@ class SerialFleetLink(_SharedMixin, FleetSocket):
             c.rx_bytes += len(data)
             self.framer.feed(data)
             want -= len(data)
-        frames = self.framer.frames(self.MAX_PARSED_PER_POLL)
-        c.rx_garbage_bytes = self.framer.garbage_bytes
         addr: Addr = (self.device, 0)
-        for k, frame in enumerate(frames):
-            if k % self.BUDGET_STRIDE == self.BUDGET_STRIDE - 1 and time.perf_counter() - t0 > self.RECV_BUDGET_S:
-                # the rest go back to the front of the buffer, in order, for the next call
-                self.framer.buf[:0] = b"".join(frames[k:])
+        parsed = 0
+        # framed and parsed BUDGET_STRIDE at a time, the clock checked between: what is left waits in the buffer
+        while parsed < self.MAX_PARSED_PER_POLL:
+            if parsed and time.perf_counter() - t0 > self.RECV_BUDGET_S:
                 c.rx_deferred += 1
                 break
-            c.rx_datagrams += 1
-            self._take_frame(frame, addr, out)
+            frames = self.framer.frames(min(self.BUDGET_STRIDE, self.MAX_PARSED_PER_POLL - parsed))
+            if not frames:
+                break
+            for frame in frames:
+                c.rx_datagrams += 1
+                self._take_frame(frame, addr, out)
+            parsed += len(frames)
         else:
-            if len(frames) >= self.MAX_PARSED_PER_POLL:
-                c.rx_deferred += 1
+            c.rx_deferred += 1
+        c.rx_garbage_bytes = self.framer.garbage_bytes
         self._sync_signing_counters()
         return out
 
