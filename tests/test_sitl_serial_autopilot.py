@@ -150,3 +150,12 @@ def test_usv_sim_pty_and_link_together_are_refused() -> None:
     from sim_vehicle import cli
     with pytest.raises(cli.SimConfigError, match="--pty or --link"):
         cli.plan_hulls(cli.make_parser().parse_args(["--pty", "--link", "udpin:127.0.0.1:0"]))
+
+
+def test_pyserial_is_a_declared_dependency() -> None:
+    """The fresh-install failure ("No module named 'serial'") came from pyserial missing from the dependencies."""
+    import re
+
+    text = (ROOT / "pyproject.toml").read_text()
+    block = re.search(r"^dependencies = \[(.*?)^\]", text, re.S | re.M)   # tomllib is 3.11+, the project 3.10+
+    assert block is not None and re.search(r'^\s*"pyserial\b', block.group(1), re.M), block
