@@ -371,6 +371,19 @@ def test_serial_duplicate_is_dropped_as_a_duplicate_not_a_replay(radio: tuple[Pt
     assert len(got) == 1 and link.counters.rx_duplicate == 1 and link.counters.rx_replayed == 0
 
 
+def test_serial_replay_after_the_duplicate_window_is_refused_as_a_replay(radio: tuple[Pty, SerialFleetLink]) -> None:
+    pty, link = radio
+    link.dups.window_s = 0.0          # as if the copy came back long after: no longer a mesh's duplicate
+    gs = signed_codec(GS_SYSID, 190)
+    p = structure_packet(gs, 1.0)
+    os.write(pty.master, p)
+    assert len(wait_for(link, lambda out: len(out) >= 1)) == 1
+    time.sleep(0.01)
+    os.write(pty.master, p)
+    settle([link], 0.1)
+    assert link.counters.rx_replayed == 1 and link.counters.rx_duplicate == 0 and link.counters.rx_messages == 1
+
+
 # ------------------------------------------------------------ broadcast and multicast on loopback
 @pytest.fixture
 def shared_port() -> Iterator[int]:
