@@ -54,7 +54,7 @@ def structure_packet(codec: FleetCodec, t_s: float) -> bytes:
 
 
 def radio_status_packet(sysid: int = RADIO_SYSID, compid: int = RADIO_COMPID, txbuf: int = 73) -> bytes:
-    radio = FleetCodec(sysid, compid, MOD)   # SiK firmware never signs
+    radio = FleetCodec(sysid, compid, MOD)   # SiK firmware never signs; a new codec: always sequence 0
     return radio.pack(MOD.MAVLink_radio_status_message(180, 170, txbuf, 40, 41, 7, 0))
 
 
@@ -338,6 +338,11 @@ def test_radio_status_is_taken_unsigned_on_serial_and_only_informs(radio: tuple[
     assert rs is not None and (rs.txbuf_pct, rs.rssi, rs.remrssi, rs.rxerrors) == (73, 180, 170, 7)
     assert abs(rs.rx_s - time.monotonic()) < 5.0
     assert link.counters.rx_radio_status == 1 and link.counters.rx_unsigned == 0
+    # the same bytes again (a status unchanged, its sequence number wrapped): still news, its time renewed
+    time.sleep(0.01)
+    os.write(pty.master, radio_status_packet(txbuf=73))
+    settle([link], 0.1)
+    assert link.counters.rx_radio_status == 2 and link.counters.rx_duplicate == 0 and link.radio_status.rx_s > rs.rx_s
     # unsigned, but not from the radio's ids: refused like any unsigned packet, and it informs nothing
     os.write(pty.master, radio_status_packet(sysid=1, compid=191, txbuf=5))
     settle([link], 0.1)
@@ -475,10 +480,9 @@ class Hub:
         self.sock.setblocking(False)
         self.copies = copies
         self.nodes: list[tuple[str, int]] = []
-        self.heard: list[tuple[tuple[str, int], bytes]] = []
+        self.heard: list[tuple[int, bytes]] = []      # (node in the order first heard, datagram)
 
-    @property
-    def connection(self) -> str:
+    def connection_for(self, node: int) -> str:
         return f"udpmesh:127.0.0.1:{self.sock.getsockname()[1]}"
 
     def pump(self) -> None:
@@ -489,15 +493,58 @@ class Hub:
                 return
             if addr not in self.nodes:
                 self.nodes.append(addr)
-            self.heard.append((addr, data))
+            self.heard.append((self.nodes.index(addr), data))
             for node in self.nodes:
                 if node != addr:
                     for _ in range(self.copies):
                         self.sock.sendto(data, node)
 
-    def count(self, src: tuple[str, int], msgid: int) -> int:
-        """Datagrams from src carrying msgid (MAVLink 2 frames)."""
-        return sum(1 for a, d in self.heard if a == src and d[7] | (d[8] << 8) | (d[9] << 16) == msgid)
+    def count(self, node: int, msgid: int) -> int:
+        """Packets from node carrying msgid (MAVLink 2 frames)."""
+        return sum(1 for a, d in self.heard if a == node and d[7] | (d[8] << 8) | (d[9] << 16) == msgid)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class PtyRadio(Hub):
+    """Serial radios in one net: a pty per node; every frame a node writes reaches every other node's port,
+    and each port gets its radio's RADIO_STATUS now and then (unsigned, system 51 component 68)."""
+
+    def __init__(self, nodes: int) -> None:
+        self.ptys = [Pty() for _ in range(nodes)]
+        self.framers = [StreamFramer(MOD) for _ in range(nodes)]
+        self.heard = []
+        self.pumps = 0
+        self.lost = 0
+
+    def connection_for(self, node: int) -> str:
+        return f"serial:{self.ptys[node].path}:57600"
+
+    def _write(self, node: int, data: bytes) -> None:
+        try:
+            os.write(self.ptys[node].master, data)
+        except BlockingIOError:
+            self.lost += 1
+
+    def pump(self) -> None:
+        self.pumps += 1
+        for i, pty in enumerate(self.ptys):
+            try:
+                self.framers[i].feed(os.read(pty.master, 65536))
+            except BlockingIOError:
+                pass
+            for frame in self.framers[i].frames(10_000):
+                self.heard.append((i, frame))
+                for j in range(len(self.ptys)):
+                    if j != i:
+                        self._write(j, frame)
+            if self.pumps % 10 == 1:
+                self._write(i, radio_status_packet(txbuf=90 - i))
+
+    def close(self) -> None:
+        for pty in self.ptys:
+            pty.close()
 
 
 class ManualClock:
@@ -511,8 +558,11 @@ class ManualClock:
         self.t_s += max(0.0, seconds)
 
 
-def test_ground_station_and_three_vessels_over_a_mesh_hub(tmp_path: Any) -> None:
-    """The GS sends each packet once, forwards nothing; the vessels hear each other's states directly."""
+@pytest.mark.parametrize("medium", ["mesh", "serial"])
+def test_ground_station_and_three_vessels_over_a_shared_medium(tmp_path: Any, medium: str) -> None:
+    """The GS sends each packet once, forwards nothing; the vessels hear each other's states directly.
+
+    mesh: a UDP hub that delivers everything twice; serial: a pty per node and a radio net between them."""
     import yaml
 
     from groundstation.scenario import load_scenario
@@ -522,9 +572,9 @@ def test_ground_station_and_three_vessels_over_a_mesh_hub(tmp_path: Any) -> None
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     sc = load_scenario(os.path.join(root, "config", "scenarios", "three_line.yaml"))
-    hub = Hub(copies=2)                       # a mesh that delivers everything twice
+    hub = Hub(copies=2) if medium == "mesh" else PtyRadio(4)
     clock = ManualClock()
-    gs_link = open_fleet_link(hub.connection, key=KEY)
+    gs_link = open_fleet_link(hub.connection_for(0), key=KEY)
     gs = GroundStation(sc, gs_link, clock, sc.origin, None)
     gs_link.sign_outgoing(gs.codec.mav)
     autopilots, vessels, links = [], [], []
@@ -534,7 +584,7 @@ def test_ground_station_and_three_vessels_over_a_mesh_hub(tmp_path: Any) -> None
             ap.bind(("127.0.0.1", 0))
             autopilots.append(ap)
             vlink = VehicleLink(f"udpout:127.0.0.1:{ap.getsockname()[1]}", v + 1)
-            fleet = open_fleet_link(hub.connection, key=KEY)
+            fleet = open_fleet_link(hub.connection_for(v + 1), key=KEY)
             links.append((vlink, fleet))
             cfg_path = tmp_path / f"onboard-{v}.yaml"
             cfg_path.write_text(yaml.safe_dump(sc.onboard_document(v, vlink.connection, fleet.address)))
@@ -555,16 +605,20 @@ def test_ground_station_and_three_vessels_over_a_mesh_hub(tmp_path: Any) -> None
             ob.tick(t)
         gs.tick(t)
         hub.pump()
-        gs_addr = hub.nodes[0]
         assert gs_link.counters.tx_datagrams >= gs.counters.broadcasts > 40
-        # each structure packet once on the medium, whatever the number of vessels
-        assert hub.count(gs_addr, MOD.MAVLINK_MSG_ID_USV_STRUCTURE) == gs.counters.broadcasts
+        # each structure packet once on the medium, whatever the number of vessels (the GS spoke first)
+        assert hub.count(0, MOD.MAVLINK_MSG_ID_USV_STRUCTURE) == gs.counters.broadcasts
         assert gs.counters.forwarded == 0 and gs.counters.forwarded_bytes == 0
         for ob in vessels:
             others = {0, 1, 2} - {ob.cfg.vessel}
             assert set(ob.inbox.neighbours) == others         # heard directly, none forwarded
             assert ob.inbox.broadcast is not None and ob.inbox.origin is not None
-            assert ob.fleet.counters.rx_duplicate > 0 and ob.fleet.counters.rx_replayed == 0
+            assert ob.fleet.counters.rx_replayed == 0
+            if medium == "mesh":
+                assert ob.fleet.counters.rx_duplicate > 0
+            else:   # the radio's own word informs the link, never the inbox
+                assert ob.fleet.radio_status is not None and ob.fleet.radio_status.txbuf_pct == 89 - ob.cfg.vessel
+                assert "RADIO_STATUS" not in ob.inbox.unknown and ob.fleet.counters.rx_radio_status > 5
             assert ob.fleet.counters.rx_rejected_signing == 0
             assert not any(k.startswith("USV_STATE") for k in ob.inbox.rejected)
         # the vessels acknowledged the shape the GS announced once per period, not once per vessel
@@ -585,4 +639,4 @@ def test_ground_station_and_three_vessels_over_a_mesh_hub(tmp_path: Any) -> None
             fleet.close()
         for ap in autopilots:
             ap.close()
-        hub.sock.close()
+        hub.close()

@@ -421,14 +421,14 @@ class SerialFleetLink(_SharedMixin, FleetSocket):
 
     def _take_frame(self, frame: bytes, addr: Addr, out: list[tuple[Any, Addr]]) -> None:
         c = self.counters
-        if self._is_copy(frame):
+        signed, msgid, sysid, compid = _frame_ids(frame)
+        # the radio's own word: unsigned by design (the parser's signing lets it through), and never a mesh's
+        # copy: a status repeated byte for byte is still news that the radio is alive (its age matters)
+        radio = msgid == MSG_ID_RADIO_STATUS and not signed and (sysid, compid) == (RADIO_SYSID, RADIO_COMPID)
+        if not radio and self._is_copy(frame):
             c.rx_prefiltered += 1
             return
-        signed, msgid, sysid, compid = _frame_ids(frame)
-        radio = msgid == MSG_ID_RADIO_STATUS
-        if radio and not signed and (sysid, compid) == (RADIO_SYSID, RADIO_COMPID):
-            pass       # the radio's own word: unsigned by design (the parser's signing lets it through)
-        elif not self._precheck(frame, addr):
+        if not radio and not self._precheck(frame, addr):
             c.rx_prefiltered += 1
             return
         try:
@@ -450,7 +450,7 @@ class SerialFleetLink(_SharedMixin, FleetSocket):
                 continue
             c.rx_messages += 1
             out.append((m, addr))
-        if good:
+        if good and not radio:
             self.dups.remember(frame)
 
     def _on_radio_status(self, m: Any, signed: bool) -> None:
