@@ -294,7 +294,7 @@ def test_usv_onboard_refuses_a_bad_radio_link_clearly(tmp_path: Any, fleet: str,
 
 def test_serial_output_buffer_overflow_is_counted_not_blocking() -> None:
     pty = Pty()
-    link = open_fleet_link(f"serial:{pty.path}:57600", key=KEY)
+    link = SerialFleetLink(f"serial:{pty.path}:57600", key=KEY)
     try:
         vessel = signed_codec(1, 191)
         link.sign_outgoing(vessel.mav)
@@ -342,11 +342,13 @@ def test_radio_status_is_taken_unsigned_on_serial_and_only_informs(radio: tuple[
     time.sleep(0.01)
     os.write(pty.master, radio_status_packet(txbuf=73))
     settle([link], 0.1)
-    assert link.counters.rx_radio_status == 2 and link.counters.rx_duplicate == 0 and link.radio_status.rx_s > rs.rx_s
+    again = link.radio_status
+    assert link.counters.rx_radio_status == 2 and link.counters.rx_duplicate == 0
+    assert again is not None and again.rx_s > rs.rx_s
     # unsigned, but not from the radio's ids: refused like any unsigned packet, and it informs nothing
     os.write(pty.master, radio_status_packet(sysid=1, compid=191, txbuf=5))
     settle([link], 0.1)
-    assert link.counters.rx_unsigned == 1 and link.radio_status.txbuf_pct == 73
+    assert link.counters.rx_unsigned == 1 and link.radio_status is again
     # any other message unsigned from the radio's ids: refused
     radio_ids = FleetCodec(RADIO_SYSID, RADIO_COMPID, MOD)
     os.write(pty.master, radio_ids.pack(radio_ids.structure(StructureBroadcast(2.0, MissionState.RUNNING, 1, FRAME))))
@@ -438,6 +440,7 @@ def test_duplicates_are_dropped_and_counted_not_taken_for_replays(kind: str, sha
     try:
         gs = signed_codec(GS_SYSID, 190)
         p, q = structure_packet(gs, 1.0), structure_packet(gs, 1.1)
+        assert links[0].remote is not None
         for data in (p, p, p, q, q):
             raw.sendto(data, links[0].remote)
         got = settle(links, 0.3)
@@ -631,7 +634,7 @@ def test_ground_station_and_three_vessels_over_a_shared_medium(tmp_path: Any, me
         for ob in vessels[1:]:
             ob.tick(t + 0.05)
             assert ob.inbox.rejected["USV_STRUCTURE: not from the ground station"] >= 1
-            assert ob.inbox.broadcast.mission != MissionState.ABORTED
+            assert ob.inbox.broadcast is not None and ob.inbox.broadcast.mission != MissionState.ABORTED
     finally:
         gs_link.close()
         for vlink, fleet in links:
