@@ -6,7 +6,10 @@
 vessel: 0
 # the autopilot: serial device and baud rate (SERIAL2_PROTOCOL = 2 (MAVLink 2), SERIAL2_BAUD = 921)
 vehicle: /dev/serial0,921600
-# the ground station over the fleet's IP radio/mesh network
+# the ground station over the fleet's IP radio/mesh network (point to point: the ground station forwards
+# states); on a shared medium every vessel hears every packet once, nothing forwarded:
+#   serial:/dev/ttyUSB0:57600 (SiK/RFD900x radio), udpbcast:192.168.50.255:14600,
+#   mcast:239.255.50.1:14600[:IFACE_ADDR] (IP mesh radio), udpmesh:HOST:PORT (a repeating hub)
 fleet: udpout:192.168.50.1:14600
 # the per-fleet signing key (usv-gs keygen FILE on the ground station, copied here, mode 0600)
 key_file: /etc/usv-onboard/fleet.key
