@@ -161,7 +161,10 @@ class GroundStation:
             src = msg.get_srcSystem() - 1
             vl = self.vessels.get(src)
             if vl is None:
-                self._reject(now, f"{msg.get_type()}: unknown system id")
+                # our own echo never gets here (the link drops it): on a shared medium this is another node
+                # speaking as the ground station, which the vessels would hear; the operator must know
+                self._reject(now, f"{msg.get_type()}: another node speaks as the ground station"
+                             if msg.get_srcSystem() == GS_SYSID else f"{msg.get_type()}: unknown system id")
                 continue
             if vl.addr != addr:
                 if vl.addr is not None:

@@ -635,6 +635,12 @@ def test_ground_station_and_three_vessels_over_a_shared_medium(tmp_path: Any, me
             ob.tick(t + 0.05)
             assert ob.inbox.rejected["USV_STRUCTURE: not from the ground station"] >= 1
             assert ob.inbox.broadcast is not None and ob.inbox.broadcast.mission != MissionState.ABORTED
+        # a key holder under the ground station's own id: the ground station hears it and says so
+        impostor = signed_codec(GS_SYSID, 190)
+        rogue.fleet.send(impostor.pack(impostor.mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)))
+        hub.pump()
+        gs.tick(t + 0.05)
+        assert gs.counters.rejected.get("HEARTBEAT: another node speaks as the ground station") == 1
     finally:
         gs_link.close()
         for vlink, fleet in links:
