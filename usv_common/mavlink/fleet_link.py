@@ -1,4 +1,7 @@
-"""The fleet link: MAVLink 2 over UDP between the ground station and the vessels.
+"""The fleet link: MAVLink 2 over UDP between the ground station and the vessels, point to point.
+
+(Radios, serial or IP mesh, are shared media: usv_common.mavlink.transports,
+whose ``open_fleet_link`` opens every fleet link string, these two included.)
 
 ``udpin:HOST:PORT`` binds (the ground station; port 0 lets the OS choose)
 and answers each peer at the address it was heard from; ``udpout:HOST:PORT``
