@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from groundstation.sitl import SitlRun
+from sitl.launcher import SitlRun
 from tests.sitl_helpers import assert_no_orphans
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
@@ -46,7 +46,7 @@ def test_signed_mission_over_multicast_without_forwarding(tmp_path: Path) -> Non
     assert run.key_file is not None
     try:
         gs = run.fleet.start("groundstation", [
-            sys.executable, "-m", "groundstation.cli", "run", run.scenario_path, "--fleet", fleet_link,
+            sys.executable, "-m", "usv_cli.main", "run", run.scenario_path, "--fleet", fleet_link,
             "--speedup", str(SPEEDUP), "--run-dir", str(run.run_dir), "--gcs", "none", "--key", str(run.key_file)])
         run.gs = gs
         gs.wait_line(_CONTROL, 30.0)
