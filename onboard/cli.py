@@ -40,7 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("config", help="onboard config YAML (vessel, vehicle, fleet, params); see config/onboard.example.yaml")
     p.add_argument("--vehicle", default=None, help="override the config's vehicle connection string")
-    p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT)")
+    p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT; a "
+                   "radio: serial:DEVICE:BAUD, udpbcast:ADDR:PORT, mcast:GROUP:PORT[:IFACE_ADDR], udpmesh:HOST:PORT)")
     p.add_argument("--key", default=None, metavar="FILE", help="fleet signing key file (overrides the config's key_file)")
     p.add_argument("--speedup", type=float, default=1.0, help="SITL only: run the clock S times faster (same S as usv-sim)")
     p.add_argument("--duration", type=float, default=None, help="exit after this many (simulated) seconds; default: run until stopped")
@@ -123,12 +124,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.speedup > 0:
         print("usv-onboard: --speedup must be > 0", file=sys.stderr)
         return EXIT_USAGE
-    from onboard.config import FLEET_MODES, VEHICLE_MODES
-    from usv_common.connection import check_connection
+    from onboard.config import VEHICLE_MODES
+    from usv_common.connection import check_connection, check_fleet_connection
     try:
         vehicle = check_connection(args.vehicle, "--vehicle", "", VEHICLE_MODES, serial=True).text \
             if args.vehicle is not None else cfg.vehicle
-        fleet = check_connection(args.fleet, "--fleet", "", FLEET_MODES).text if args.fleet is not None else cfg.fleet
+        fleet = check_fleet_connection(args.fleet, "--fleet", "").text if args.fleet is not None else cfg.fleet
     except ConfigError as exc:
         print(f"usv-onboard: refused: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -140,8 +141,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from onboard.process import Onboard
     from onboard.vehicle import VehicleLink
     from usv_common.clock import MonotonicClock, ScaledClock
-    from usv_common.mavlink.fleet_link import FleetSocket
+    from usv_common.mavlink.transports import open_fleet_link
 
+    # before the links: a radio's RADIO_STATUS is stamped on the process's clock
+    clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     key = None
     key_file = args.key or cfg.key_file
     try:
@@ -150,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             key = load_key(key_file)
         # the signing stream table survives a restart: a replay of what this vessel accepted before is refused
         streams = f"{key_file}.onboard-{cfg.vessel}.streams" if key_file else None
-        fleet_sock = FleetSocket(fleet, key=key, stream_state_path=streams)
+        fleet_sock = open_fleet_link(fleet, key=key, stream_state_path=streams, clock=clock.now)
     except ConfigError as exc:
         print(f"usv-onboard: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -162,7 +165,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # pymavlink raises many kinds for a bad device
         print(f"usv-onboard: cannot open the vehicle link {vehicle}: {exc}", file=sys.stderr)
         return EXIT_FAIL
-    clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     node = Onboard(cfg.node, link, fleet_sock, clock, cfg.link.state_rate_hz, cfg.link.telemetry_rate_hz,
                    cfg.link.gcs_rate_hz, cfg.link.gcs_status_rate_hz)
     if key is not None:
@@ -189,7 +191,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"max_cmd_speed {node.counters.max_cmd_speed_m_s:.3f} max_cmd_yaw_rate {node.counters.max_cmd_yaw_rate_rad_s:.3f} "
               f"feeds_slow {node.counters.extra.get('feeds_slow', 0)} "
               f"gcs_rate_requests_kept {node.counters.extra.get('gcs_rate_requests_kept', 0)} "
-              f"gcs_rate_requests_restored {node.counters.extra.get('gcs_rate_requests_restored', 0)}",
+              f"gcs_rate_requests_restored {node.counters.extra.get('gcs_rate_requests_restored', 0)} "
+              f"fleet_shared {int(fleet_sock.shared)} rx_duplicate {fc.rx_duplicate} tx_dropped {fc.tx_dropped}",
               flush=True)
         link.close()
         fleet_sock.close()
