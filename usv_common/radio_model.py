@@ -17,12 +17,12 @@ The accounting, stated once:
   worst case of that firmware and the exact case at light load.
 - Turns.  One transmitter at a time (half duplex, TDM).  ``turnaround_s`` of
   dead air is charged each time the transmitting node changes.  The emulator
-  gives the air round robin, one frame per turn, among the nodes with data, so
-  a node sends frames back to back only while nobody else is waiting.  The
-  prediction assumes senders alternate whenever they can: per second,
-  sum over senders of min(F_s, F - F_s) changes, where F_s is sender s's frames
-  per second and F the total (every frame of a minority sender is a turn; a
-  sender alone on the channel never pays).  This is an upper bound; packets one
+  gives the air round robin, one packet (all of its frames) per turn, among the
+  nodes with data, so a node sends packets back to back only while nobody else
+  is waiting.  The prediction assumes senders alternate whenever they can: per
+  second, sum over senders of min(P_s, P - P_s) changes, where P_s is sender
+  s's packets per second and P the total (every packet of a minority sender is
+  a turn; a sender alone on the channel never pays).  This is an upper bound; packets one
   node emits together that find the air free go back to back and cost less.
 - Utilisation = (frame air time + turnaround time) / elapsed time.  Serial-side
   time and the fixed latency delay a packet but do not occupy the air.
@@ -184,21 +184,20 @@ def packet_air_time_s(preset: RadioPreset, packet_b: int) -> float:
     return sum(frame_air_time_s(preset, p) for p in frames_for_packet(preset, packet_b))
 
 
-def turns_per_s(frames_per_s_by_sender: dict[str, float]) -> float:
-    """Expected transmitter changes per second if senders alternate whenever they can."""
-    total = sum(frames_per_s_by_sender.values())
-    return sum(min(f, total - f) for f in frames_per_s_by_sender.values())
+def turns_per_s(packets_per_s_by_sender: dict[str, float]) -> float:
+    """Transmitter changes per second if senders alternate whenever they can (an upper bound)."""
+    total = sum(packets_per_s_by_sender.values())
+    return sum(min(p, total - p) for p in packets_per_s_by_sender.values())
 
 
 def predict_utilisation(preset: RadioPreset, flows: Iterable[Flow]) -> float:
     """Fraction of air time the flows use (may exceed 1 = overload), charged as the emulator charges it."""
     air_s = 0.0
-    frames_by_sender: dict[str, float] = {}
+    packets_by_sender: dict[str, float] = {}
     for f in flows:
         air_s += f.rate_hz * packet_air_time_s(preset, f.size_b)
-        n_frames = len(frames_for_packet(preset, f.size_b))
-        frames_by_sender[f.sender] = frames_by_sender.get(f.sender, 0.0) + f.rate_hz * n_frames
-    return air_s + turns_per_s(frames_by_sender) * preset.turnaround_s
+        packets_by_sender[f.sender] = packets_by_sender.get(f.sender, 0.0) + f.rate_hz
+    return air_s + turns_per_s(packets_by_sender) * preset.turnaround_s
 
 
 def serial_capacity_b_s(preset: RadioPreset) -> float | None:
