@@ -78,6 +78,47 @@ class MavlinkSplitter:
             self.counters.garbage_runs += 1
             self._skipping = True
 
+    def _check(self, i: int) -> int | None:
+        """At buf[i] (a magic byte): the length of a complete valid packet, 0 if not one, None if incomplete.
+
+        Counts why a candidate is refused only when it is at the front (i == 0).
+        """
+        buf = self._buf
+        v2 = buf[i] == MAVLINK2_STX
+        header_b = V2_HEADER_B if v2 else V1_HEADER_B
+        if len(buf) - i < header_b:
+            return None
+        payload_b = buf[i + 1]
+        sig_b = 0
+        if v2:
+            if buf[i + 2] & ~IFLAG_SIGNED:
+                if i == 0:
+                    self.counters.bad_crc += 1   # an incompat flag we cannot honour: not a packet
+                return 0
+            sig_b = SIGNATURE_B if buf[i + 2] & IFLAG_SIGNED else 0
+            msgid = buf[i + 7] | (buf[i + 8] << 8) | (buf[i + 9] << 16)
+        else:
+            msgid = buf[i + 5]
+        total = header_b + payload_b + CRC_B + sig_b
+        if len(buf) - i < total:
+            return None
+        extra = self._crc_extra.get(msgid)
+        if extra is None:
+            if i == 0:
+                self.counters.unknown_id += 1
+            return 0
+        end = i + header_b + payload_b
+        crc = x25_crc(bytes((extra,)), x25_crc(bytes(buf[i + 1:end])))
+        if crc != buf[end] | (buf[end + 1] << 8):
+            if i == 0:
+                self.counters.bad_crc += 1
+            return 0
+        return total
+
+    def _next_magic(self, after: int) -> int:
+        found = [i for i in (self._buf.find(MAVLINK1_STX, after), self._buf.find(MAVLINK2_STX, after)) if i >= 0]
+        return min(found) if found else -1
+
     def feed(self, data: bytes) -> list[bytes]:
         """The packets completed by data, in order (a partial packet waits for the next call)."""
         self._buf += data
@@ -85,41 +126,26 @@ class MavlinkSplitter:
         buf = self._buf
         while buf:
             if buf[0] not in (MAVLINK1_STX, MAVLINK2_STX):
-                starts = [i for i in (buf.find(MAVLINK1_STX), buf.find(MAVLINK2_STX)) if i > 0]
-                self._skip(min(starts) if starts else len(buf))
+                i = self._next_magic(1)
+                self._skip(i if i > 0 else len(buf))
                 continue
-            v2 = buf[0] == MAVLINK2_STX
-            header_b = V2_HEADER_B if v2 else V1_HEADER_B
-            if len(buf) < header_b:
-                break
-            payload_b = buf[1]
-            sig_b = 0
-            if v2:
-                if buf[2] & ~IFLAG_SIGNED:
-                    self.counters.bad_crc += 1   # an incompat flag we cannot honour: not a packet
-                    self._skip(1)
+            n = self._check(0)
+            if n is None:
+                # incomplete: genuine, or a stray magic byte whose length swallows what follows.  If a
+                # complete valid packet starts further on, the stray is garbage (a real packet cannot
+                # contain one with a matching CRC but by chance), so that packet is not held up.
+                i = self._next_magic(1)
+                while i > 0 and not self._check(i):
+                    i = self._next_magic(i + 1)
+                if i > 0:
+                    self._skip(i)
                     continue
-                sig_b = SIGNATURE_B if buf[2] & IFLAG_SIGNED else 0
-                msgid = buf[7] | (buf[8] << 8) | (buf[9] << 16)
-            else:
-                msgid = buf[5]
-            total = header_b + payload_b + CRC_B + sig_b
-            if len(buf) < total:
                 break
-            extra = self._crc_extra.get(msgid)
-            if extra is None:
-                self.counters.unknown_id += 1
+            if n == 0:
                 self._skip(1)
                 continue
-            crc = x25_crc(bytes(buf[1:header_b + payload_b]))
-            crc = x25_crc(bytes((extra,)), crc)
-            got = buf[header_b + payload_b] | (buf[header_b + payload_b + 1] << 8)
-            if crc != got:
-                self.counters.bad_crc += 1
-                self._skip(1)
-                continue
-            out.append(bytes(buf[:total]))
-            del buf[:total]
+            out.append(bytes(buf[:n]))
+            del buf[:n]
             self._skipping = False
             self.counters.packets += 1
         return out
