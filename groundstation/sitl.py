@@ -1,6 +1,7 @@
 """`usv-sitl`: a whole fleet as separate OS processes on 127.0.0.1.
 
     usv-sitl SCENARIO.yaml [--speedup S] [--seed N] [--setting paper|default] [--run-dir DIR]
+                           [--radio sik57|sik250|mesh]
 
 Starts the ground station (`usv-gs run`), one simulated vessel (`usv-sim`)
 and one onboard process (`usv-onboard`) per vessel, on ports the OS picks;
@@ -9,6 +10,12 @@ the mission tlog into a run folder; stops everything on Ctrl-C or when the
 mission ends, leaving no process behind; computes the metrics from the tlog
 and exits 0 only if the mission succeeded (completed, goal reached if it has
 one).
+
+With ``--radio PRESET`` every fleet process (the ground station and each
+onboard) reaches the others through one emulated shared radio channel
+(``python -m sitl.radio``, its report in ``radio.json``): a pty per process
+for the SiK presets (``serial:/dev/pts/N:BAUD``), a UDP port for the mesh
+(``udpmesh:127.0.0.1:PORT``), instead of the UDP unicast links.
 """
 from __future__ import annotations
 
@@ -30,6 +37,7 @@ from typing import IO, Any, Sequence
 import yaml
 
 from usv_common.errors import ConfigError
+from usv_common.radio_model import PRESETS
 
 log = logging.getLogger(__name__)
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
@@ -38,6 +46,9 @@ _GS_CONTROL = re.compile(r"^usv-gs control (\S+) udpin:127\.0\.0\.1:(\d+)")
 _GS_GCS = re.compile(r"^usv-gs gcs (\S+)")
 DEFAULT_GCS = "udpin:127.0.0.1:0"   # a port of the OS's choosing: two runs on one machine never collide
 _SIM_PORT = re.compile(r"^usv-sim instance (\d+) sysid (\d+) link udpin:127\.0\.0\.1:(\d+)")
+_GS_FLEET = re.compile(r"^usv-gs fleet (\S+)")                        # whatever link it opened (--radio)
+_RADIO_LINE = re.compile(r"^usv-radio (?:node (\S+) (\S+)|(ready) (\S+))$")
+RADIO_NODE_GS = "groundstation"
 
 
 def _die_with_parent() -> None:
@@ -123,8 +134,10 @@ class Fleet:
         return c
 
     def stop_all(self) -> None:
-        # onboard first (they put their vehicles in HOLD on a stale broadcast), then sims, then the rest
-        order = sorted(self.children, key=lambda c: (not c.name.startswith("onboard"), c.name.startswith("groundstation")))
+        # onboard first (they put their vehicles in HOLD on a stale broadcast), then sims, then the rest;
+        # the radio last, so its radio.json counts everything the others sent
+        order = sorted(self.children, key=lambda c: (c.name == "radio", not c.name.startswith("onboard"),
+                                                     c.name.startswith("groundstation")))
         for c in order:
             c.stop()
 
@@ -137,7 +150,8 @@ class SitlRun:
 
     def __init__(self, scenario_path: str, speedup: float, seed: int | None, setting: str | None,
                  run_dir: Path, extra_gs: Sequence[str] = (), signing: bool = True,
-                 key_file: Path | None = None, gcs: str = DEFAULT_GCS, name: str | None = None) -> None:
+                 key_file: Path | None = None, gcs: str = DEFAULT_GCS, name: str | None = None,
+                 radio: str | None = None) -> None:
         from groundstation.scenario import load_scenario
 
         self.scenario_path = scenario_path
@@ -157,6 +171,8 @@ class SitlRun:
         self.gs_port: int | None = None
         self.gs_name: str | None = None
         self.sim_ports: dict[int, int] = {}
+        self.radio = radio                          # a sitl.radio preset, or None for UDP unicast
+        self.radio_links: dict[str, str] = {}       # node name -> the fleet connection the emulator gave it
         self.metrics_error = ""
         self.hull_cfg = run_dir / "hull.yaml"
         self.hull_cfg.write_text(yaml.safe_dump(dict(self.sc.raw_params.get("hull") or {})))
@@ -168,10 +184,37 @@ class SitlRun:
             if not self.key_file.exists():
                 keygen(self.key_file)
 
+    def start_radio(self) -> Child:
+        """The radio emulator, one node per fleet process; fills radio_links from what it reports."""
+        assert self.radio is not None
+        argv = [sys.executable, "-m", "sitl.radio", "--preset", self.radio, "--speedup", str(self.speedup),
+                "--run-dir", str(self.run_dir), "--seed", str(self.seed)]
+        for node in [RADIO_NODE_GS] + [f"onboard-{i}" for i in range(self.sc.vessels)]:
+            argv += ["--node", node]
+        child = self.fleet.start("radio", argv)
+        while True:
+            m = child.wait_line(_RADIO_LINE, 30.0)
+            if m.group(3):
+                return child
+            self.radio_links[m.group(1)] = m.group(2)
+
+    def gs_fleet_link(self) -> str:
+        """The ground station's --fleet: its radio node, else UDP (the same port again after a restart)."""
+        if self.radio is not None:
+            return self.radio_links[RADIO_NODE_GS]
+        return "udpin:127.0.0.1:0" if self.gs_port is None else f"udpin:127.0.0.1:{self.gs_port}"
+
+    def onboard_fleet_link(self, i: int, fleet_port: int | None = None) -> str:
+        """Vessel i's fleet link: its radio node, else UDP to fleet_port (e.g. a relay) or the ground station."""
+        if self.radio is not None and fleet_port is None:
+            return self.radio_links[f"onboard-{i}"]
+        port = fleet_port if fleet_port is not None else self.gs_port
+        assert port is not None
+        return f"udpout:127.0.0.1:{port}"
+
     def start_gs(self, name: str = "groundstation", resume: bool = False) -> Child:
         """The ground station (again on the same port, and resuming, after a restart)."""
-        argv = [sys.executable, "-m", "groundstation.cli", "run", self.scenario_path, "--fleet",
-                "udpin:127.0.0.1:0" if self.gs_port is None else f"udpin:127.0.0.1:{self.gs_port}",
+        argv = [sys.executable, "-m", "groundstation.cli", "run", self.scenario_path, "--fleet", self.gs_fleet_link(),
                 "--speedup", str(self.speedup), "--run-dir", str(self.run_dir)] + self.extra_gs
         if self.setting:
             argv += ["--setting", self.setting]
@@ -187,7 +230,10 @@ class SitlRun:
         if self.gs is not None and name == "groundstation":
             name = f"groundstation-{len(self.fleet.children)}"
         self.gs = self.fleet.start(name, argv)
-        self.gs_port = int(self.gs.wait_line(_GS_PORT, 30.0).group(1))
+        if self.radio is not None:
+            self.gs.wait_line(_GS_FLEET, 30.0)
+        else:
+            self.gs_port = int(self.gs.wait_line(_GS_PORT, 30.0).group(1))
         self.gs_name = self.gs.wait_line(_GS_CONTROL, 30.0).group(1)
         return self.gs
 
@@ -211,10 +257,8 @@ class SitlRun:
     def start_onboard(self, i: int, vehicle_port: int | None = None, fleet_port: int | None = None,
                       name: str | None = None) -> Child:
         """The onboard process of vessel i (to its sim, or to vehicle_port / fleet_port, e.g. a relay)."""
-        assert self.gs_port is not None
         vport = vehicle_port if vehicle_port is not None else self.sim_ports[i]
-        fport = fleet_port if fleet_port is not None else self.gs_port
-        doc = self.sc.onboard_document(i, f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{fport}",
+        doc = self.sc.onboard_document(i, f"udpout:127.0.0.1:{vport}", self.onboard_fleet_link(i, fleet_port),
                                        str(self.key_file) if self.key_file else None)
         cfg_path = self.run_dir / f"onboard-{i}.yaml"
         cfg_path.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -223,6 +267,8 @@ class SitlRun:
                                                          str(self.run_dir), "-q"])
 
     def start_all(self) -> None:
+        if self.radio is not None:
+            self.start_radio()
         self.start_gs()
         for i in range(self.sc.vessels):
             self.start_sim(i)
@@ -250,9 +296,9 @@ class SitlRun:
 def launch(scenario_path: str, speedup: float, seed: int | None, setting: str | None, run_dir: Path,
            timeout_s: float, live: bool, extra_gs: Sequence[str] = (),
            signing: bool = True, key_file: Path | None = None, gcs: str = DEFAULT_GCS,
-           name: str | None = None) -> tuple[int, dict[str, Any] | None, Fleet]:
+           name: str | None = None, radio: str | None = None) -> tuple[int, dict[str, Any] | None, Fleet]:
     """Run one SITL mission; returns (exit code, metrics, the fleet of stopped processes)."""
-    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs, signing, key_file, gcs, name)
+    run = SitlRun(scenario_path, speedup, seed, setting, run_dir, extra_gs, signing, key_file, gcs, name, radio)
     fleet = run.fleet
     stop = {"flag": False}
 
@@ -325,6 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "udpout:127.0.0.1:14550 for a QGroundControl listening there; 'none' = off")
     p.add_argument("--name", default=None,
                    help="the ground station's name for operator commands (usv-gs --gs NAME); default the mission's")
+    p.add_argument("--radio", choices=sorted(PRESETS), default=None,
+                   help="put every fleet process behind one emulated shared radio channel (sitl.radio; report in "
+                        "the run folder's radio.json); default: UDP unicast on 127.0.0.1")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more output")
     p.add_argument("-q", "--quiet", action="store_true", help="no live status, only the result")
     return p
@@ -360,7 +409,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code, metrics, _ = launch(args.scenario, args.speedup, args.seed, args.setting, run_dir, timeout,
                                   not args.quiet, signing=not args.no_signing, key_file=args.key, gcs=args.gcs,
-                                  name=args.name)
+                                  name=args.name, radio=args.radio)
     except RuntimeError as exc:
         print(f"usv-sitl: {exc}", file=sys.stderr)
         return EXIT_FAIL
@@ -375,6 +424,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(line)
         if args.json:
             Path(args.json).write_text(json.dumps(metrics, indent=2) + "\n")
+    if args.radio is not None:
+        try:
+            r = json.loads((run_dir / "radio.json").read_text())
+            print(f"usv-sitl: radio {r['preset']}: utilisation {r['utilisation']:.3f} over {r['interval_s']:.0f} s, "
+                  f"{r['frames']} frames, {r['dropped_frames']} dropped (radio.json)")
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"usv-sitl: no radio report: {exc}", file=sys.stderr)
     print(f"usv-sitl: run folder {run_dir}; {'mission succeeded' if code == 0 else 'mission FAILED'}")
     return code
 

@@ -473,3 +473,59 @@ def test_bad_arguments_exit_2_with_a_reason(tmp_path: Path) -> None:
         r = subprocess.run([sys.executable, "-m", "sitl.radio", *args], capture_output=True, text=True, env=env,
                            timeout=30, check=False)
         assert r.returncode == 2 and "usv-radio:" in r.stderr
+
+
+# ---- usv-sitl --radio ---------------------------------------------------------------------------
+
+SCENARIO = ROOT / "config" / "scenarios" / "three_line.yaml"
+
+
+def test_usv_sitl_refuses_an_unknown_radio_preset(capsys: pytest.CaptureFixture[str]) -> None:
+    from groundstation.sitl import main
+
+    assert main([str(SCENARIO), "--radio", "sik999"]) == 2
+    assert "sik57" in capsys.readouterr().err
+
+
+def test_launcher_gives_each_fleet_process_its_radio_node(tmp_path: Path) -> None:
+    from groundstation.sitl import SitlRun
+
+    plain = SitlRun(str(SCENARIO), 5.0, None, None, tmp_path / "udp", signing=False)
+    assert plain.gs_fleet_link() == "udpin:127.0.0.1:0"         # without --radio: today's links
+    plain.gs_port = 14600
+    assert plain.onboard_fleet_link(1) == "udpout:127.0.0.1:14600"
+    run = SitlRun(str(SCENARIO), 5.0, None, None, tmp_path / "radio", signing=False, radio="sik57")
+    try:
+        child = run.start_radio()
+        names = ["groundstation"] + [f"onboard-{i}" for i in range(run.sc.vessels)]
+        assert sorted(run.radio_links) == sorted(names)
+        assert run.gs_fleet_link() == run.radio_links["groundstation"]
+        links = [run.onboard_fleet_link(i) for i in range(run.sc.vessels)]
+        assert links == [run.radio_links[f"onboard-{i}"] for i in range(run.sc.vessels)]
+        assert len(set(links + [run.gs_fleet_link()])) == len(names)
+        assert all(c.startswith("serial:/dev/") and c.endswith(":57600") for c in links)
+        assert run.onboard_fleet_link(0, fleet_port=15000) == "udpout:127.0.0.1:15000"   # a relay in between
+        assert child.proc.poll() is None
+    finally:
+        run.fleet.stop_all()
+    assert child.proc.returncode == 0                              # stopped by SIGTERM, cleanly
+    rep = json.loads((tmp_path / "radio" / "radio.json").read_text())
+    assert rep["preset"] == "sik57" and [n["name"] for n in rep["nodes"]] == names
+
+
+def _fleet_speaks_serial() -> bool:
+    from onboard.config import FLEET_MODES
+
+    return "serial" in FLEET_MODES
+
+
+@pytest.mark.sitl
+@pytest.mark.skipif(not _fleet_speaks_serial(), reason="the serial fleet transport (issue 12 item 1) is not here")
+def test_a_mission_runs_end_to_end_through_the_emulated_sik_radio(tmp_path: Path) -> None:
+    from groundstation.sitl import launch
+
+    code, metrics, fleet = launch(str(SCENARIO), 5.0, None, None, tmp_path, 240.0, live=False, radio="sik57")
+    assert code == 0 and metrics is not None
+    rep = json.loads((tmp_path / "radio.json").read_text())
+    assert rep["frames"] > 100 and 0.0 < rep["utilisation"] < 0.9
+    assert all(c.proc.poll() is not None for c in fleet.children)
