@@ -28,7 +28,9 @@ Time runs at ``--speedup`` simulated seconds per wall second: air time, serial
 time, latency and the RADIO_STATUS period are all in simulated seconds.  A node
 that writes faster than its serial line carries is slowed the way a UART slows
 it: past ``MAX_INGRESS_BACKLOG_B`` on the line the emulator stops reading its
-pty until the line drains.  ``radio.json`` (the channel's report plus garbage
+pty until the line drains.  A node that leaves ``MAX_UNREAD_B`` unread on its
+pty (it does not read, or has not opened it yet) loses what arrives meanwhile,
+counted, as a host's UART overruns.  ``radio.json`` (the channel's report plus garbage
 counts per node) is written into the run folder every ``REPORT_PERIOD_S`` wall
 seconds and on exit; SIGTERM and SIGINT end the run cleanly.
 """
@@ -37,13 +39,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import errno
+import fcntl
 import json
 import logging
 import os
 import selectors
 import signal
 import socket
+import struct
 import sys
+import termios
 import time
 import tty
 from collections.abc import Sequence
@@ -57,7 +62,8 @@ log = logging.getLogger(__name__)
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 READ_CHUNK_B = 4096
 MAX_INGRESS_BACKLOG_B = 4096     # bytes on a node's serial line before the emulator stops reading it (UART back-pressure)
-MAX_WRITE_BACKLOG_B = 65536      # bytes waiting for a node that does not read its pty; beyond: dropped, counted
+MAX_WRITE_BACKLOG_B = 65536      # bytes waiting for a full pty; beyond: dropped, counted
+MAX_UNREAD_B = 2048              # bytes a node has left unread on its pty before more are dropped (a UART overruns)
 MAX_DATAGRAM_B = 65535
 MAX_DATAGRAMS_PER_POLL = 64      # per socket per loop, so one flooding node cannot starve the others
 STATUS_PERIOD_S = 1.0            # simulated seconds between RADIO_STATUS injections (SiK: about 1 s)
@@ -101,6 +107,7 @@ class _Endpoint:
     peer: tuple[str, int] | None = None
     out: bytearray = dataclasses.field(default_factory=bytearray)
     write_dropped_b: int = 0
+    unread_dropped_b: int = 0       # delivered while the node left MAX_UNREAD_B unread (not reading, or not open yet)
     undeliverable: int = 0          # datagrams due to a mesh node whose address is not known yet
     read_errors: int = 0
     peer_changes: int = 0           # times a mesh node was heard from a new address
@@ -276,11 +283,26 @@ class RadioEmulator:
                 ep.write_dropped_b += len(data)
                 log.debug("%s: send: %s", ep.name, exc)
             return
+        if self._unread_b(ep) >= MAX_UNREAD_B:
+            # a host that does not read its serial port (or has not opened it yet) loses what the radio
+            # sends, as a UART overruns; the node does not get a backlog of stale packets when it starts
+            ep.unread_dropped_b += len(data)
+            return
         if len(ep.out) + len(data) > MAX_WRITE_BACKLOG_B:
             ep.write_dropped_b += len(data)
             return
         ep.out += data
         self._flush(ep)
+
+    @staticmethod
+    def _unread_b(ep: _Endpoint) -> int:
+        """Bytes waiting on the node's side of its pty (written by us, not yet read by the node)."""
+        if ep.slave_fd is None:
+            return 0
+        try:
+            return int(struct.unpack("i", fcntl.ioctl(ep.slave_fd, termios.FIONREAD, b"\0\0\0\0"))[0])
+        except OSError:
+            return 0
 
     def _flush(self, ep: _Endpoint) -> None:
         while ep.out:
@@ -313,6 +335,7 @@ class RadioEmulator:
             ep = self.endpoints[node["name"]]
             node["connection"] = ep.connection
             node["write_dropped_b"] = ep.write_dropped_b
+            node["unread_dropped_b"] = ep.unread_dropped_b
             node["read_errors"] = ep.read_errors
             if ep.splitter is not None:
                 c = ep.splitter.counters

@@ -315,8 +315,11 @@ class Channel:
 
     def _charge(self, t0: float, t1: float) -> None:
         self.busy_s += t1 - t0
-        w = int(t0 // self.window_s)
-        self._windows[w] = self._windows.get(w, 0.0) + (t1 - t0)
+        while t1 > t0:                       # split at window boundaries, so no window exceeds 1
+            w = int(t0 // self.window_s)
+            cut = min(t1, (w + 1) * self.window_s)
+            self._windows[w] = self._windows.get(w, 0.0) + (cut - t0)
+            t0 = cut
 
     # ---- egress --------------------------------------------------------------------------------
     def _deliver(self, node: _Node, data: bytes, arrive_s: float) -> bool:

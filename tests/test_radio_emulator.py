@@ -529,3 +529,36 @@ def test_a_mission_runs_end_to_end_through_the_emulated_sik_radio(tmp_path: Path
     rep = json.loads((tmp_path / "radio.json").read_text())
     assert rep["frames"] > 100 and 0.0 < rep["utilisation"] < 0.9
     assert all(c.proc.poll() is not None for c in fleet.children)
+
+
+def test_a_node_that_does_not_read_loses_its_packets_counted_and_the_others_are_served(
+        tmp_path: Path, emulators: list[Emulator]) -> None:
+    emu = Emulator(tmp_path, "sik57", ["a", "b", "deaf"])
+    emulators.append(emu)
+    fds = {n: emu.open(n) for n in ("a", "b")}
+    mav = packer(1)
+    pkts = [attitude(mav, i) for i in range(250)]   # 10 kB: more than a host leaves unread
+    os.write(fds["a"], b"".join(pkts[:100]))
+    got = read_for({"b": fds["b"]}, 1.0)
+    os.write(fds["a"], b"".join(pkts[100:]))
+    got["b"] += read_for({"b": fds["b"]}, 1.6)["b"]
+    # opened late: what waits for it is at most what a host's serial buffer holds, not the run's backlog
+    late = os.open(emu.conn["deaf"].split(":")[1], os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    stale = read_for({"d": late}, 0.2)["d"]
+    rep = emu.stop()
+    assert all(p in got["b"] for p in pkts)
+    deaf = next(n for n in rep["nodes"] if n["name"] == "deaf")
+    assert deaf["packets_heard"] == 250 and deaf["unread_dropped_b"] > 0
+    assert 0 < len(stale) <= 4096
+    for fd in [*fds.values(), late]:
+        os.close(fd)
+
+
+def test_utilisation_windows_split_air_time_at_their_boundaries() -> None:
+    ch = Channel(SIK57, ["a", "b"], window_s=1.0)
+    pkt = attitude(packer(1), 1)
+    run_periodic(ch, [("a", pkt, 200.0, 0.0)], 4.0)    # 200 Hz of 40 B: more than the channel carries
+    rep = ch.report(4.0)
+    assert len(rep["utilisation_windows"]) >= 3
+    assert all(0.95 < u <= 1.0 for u in rep["utilisation_windows"])
+    assert ch.nodes["a"].stats.dropped_packets > 0
