@@ -383,6 +383,7 @@ class Channel:
             "utilisation": round(self.utilisation(now_s), 4),
             "utilisation_window_s": self.window_s,
             "utilisation_windows": windows,
+            "utilisation_max_window": max(windows, default=0.0),
             "frames": self.frames,
             "packets": self.packets,
             "bytes": self.bytes,

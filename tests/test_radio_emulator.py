@@ -514,20 +514,29 @@ def test_launcher_gives_each_fleet_process_its_radio_node(tmp_path: Path) -> Non
 
 
 def _fleet_speaks_serial() -> bool:
-    from onboard.config import FLEET_MODES
-
-    return "serial" in FLEET_MODES
+    """True once the fleet link has the radio transports (issue 12 item 1: serial:DEVICE:BAUD)."""
+    try:
+        from usv_common.connection import check_fleet_connection
+    except ImportError:
+        return False
+    try:
+        return bool(check_fleet_connection("serial:/dev/pts/0:57600", "probe", "fleet").mode == "serial")
+    except ValueError:
+        return False
 
 
 @pytest.mark.sitl
 @pytest.mark.skipif(not _fleet_speaks_serial(), reason="the serial fleet transport (issue 12 item 1) is not here")
-def test_a_mission_runs_end_to_end_through_the_emulated_sik_radio(tmp_path: Path) -> None:
+@pytest.mark.parametrize("preset", ["sik57", "mesh"])
+def test_a_mission_runs_end_to_end_through_the_emulated_radio(tmp_path: Path, preset: str) -> None:
     from groundstation.sitl import launch
 
-    code, metrics, fleet = launch(str(SCENARIO), 5.0, None, None, tmp_path, 240.0, live=False, radio="sik57")
-    assert code == 0 and metrics is not None
+    code, metrics, fleet = launch(str(SCENARIO), 5.0, None, None, tmp_path, 240.0, live=False, radio=preset)
+    assert code == 0 and metrics is not None and metrics["min_separation_m"] > 2.5
     rep = json.loads((tmp_path / "radio.json").read_text())
-    assert rep["frames"] > 100 and 0.0 < rep["utilisation"] < 0.9
+    assert rep["preset"] == preset and rep["frames"] > 1000 and rep["dropped_frames"] == 0
+    assert 0.0 < rep["utilisation_max_window"] < 0.9
+    assert all(n["packets_sent"] > 100 and n["packets_heard"] > 100 for n in rep["nodes"])
     assert all(c.proc.poll() is not None for c in fleet.children)
 
 
