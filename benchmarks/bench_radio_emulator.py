@@ -16,9 +16,12 @@ over the same flows), the emulator's measured utilisation (radio.json: busy air
 seconds = utilisation x interval_s, divided by the simulated seconds the
 traffic ran, so the idle tail before the emulator is stopped does not dilute
 it; the emulator's own 10 s windows are printed beside), their relative difference,
-frames, drops and the largest queue high-water mark.  The traffic here is
+frames, drops, the largest queue high-water mark, and the emulator's CPU
+(user + system, percent of one core over the wall time of the case).  The traffic here is
 synthetic; the figure for the real processes comes from a SITL run's
-radio.json.
+radio.json.  In overload (prediction > 1) the queues fill and drop, and what
+is queued at the end still goes on the air after the traffic stops, so
+"measured" can read above 1 there; the windows show the saturation.
 """
 from __future__ import annotations
 
@@ -131,7 +134,8 @@ def run_case(preset: str, n: int, speedup: float, sim_s: float, seed: int) -> di
                 except (BlockingIOError, OSError):
                     pass
         proc.terminate()
-        proc.wait(timeout=10)
+        _, status, usage = os.wait4(proc.pid, 0)     # the emulator's own CPU time
+        proc.returncode = os.waitstatus_to_exitcode(status)
         proc.stdout.close()
         for node, fd in fds.items():
             if node in socks:
@@ -146,7 +150,7 @@ def run_case(preset: str, n: int, speedup: float, sim_s: float, seed: int) -> di
     return {"preset": preset, "vessels": n, "predicted": predicted, "measured": busy_s / sim_s,
             "measured_windows": windows, "frames": rep["frames"], "dropped": rep["dropped_frames"],
             "hwm_b": max(x["queue_hwm_b"] for x in rep["nodes"]), "interval_s": rep["interval_s"],
-            "bytes_received": received}
+            "bytes_received": received, "cpu_s": usage.ru_utime + usage.ru_stime}
 
 
 def main() -> int:
@@ -157,17 +161,18 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
     cases = [("sik57", 3), ("sik57", 12)] if args.quick else \
-        [("sik57", 3), ("sik57", 12), ("sik57", 16), ("sik250", 12), ("sik250", 24), ("mesh", 24)]
+        [("sik57", 3), ("sik57", 12), ("sik57", 16), ("sik57", 30), ("sik250", 12), ("sik250", 24), ("mesh", 30)]
     sim_s = 20.0 if args.quick else args.sim_s
     print(f"speedup: {args.speedup:g}, simulated_s_per_case: {sim_s:g}, seed: {args.seed}")
     print("traffic: signed; gs USV_STRUCTURE 10 Hz + HEARTBEAT 1 Hz; per vessel USV_STATE 2 Hz + HEARTBEAT 1 Hz")
     print(f"  {'preset':>7} {'N':>3} {'predicted':>9} {'measured':>8} {'diff_pct':>8} {'frames':>7} "
-          f"{'dropped':>7} {'hwm_B':>6} {'interval_s':>10}  windows")
+          f"{'dropped':>7} {'hwm_B':>6} {'interval_s':>10} {'cpu_pct':>7}  windows")
     for preset, n in cases:
         r = run_case(preset, n, args.speedup, sim_s, args.seed)
         diff = 100.0 * (r["measured"] - r["predicted"]) / r["predicted"]
         print(f"  {preset:>7} {n:>3} {r['predicted']:>9.4f} {r['measured']:>8.4f} {diff:>8.1f} {r['frames']:>7} "
-              f"{r['dropped']:>7} {r['hwm_b']:>6} {r['interval_s']:>10.1f}  {r['measured_windows']}", flush=True)
+              f"{r['dropped']:>7} {r['hwm_b']:>6} {r['interval_s']:>10.1f} "
+              f"{100 * r['cpu_s'] * args.speedup / r['interval_s']:>7.1f}  {r['measured_windows']}", flush=True)
     return 0
 
 

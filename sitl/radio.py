@@ -217,8 +217,12 @@ class RadioEmulator:
         if self._status is not None and now >= self._next_status_s:
             self._inject_status(now)
             self._next_status_s = max(self._next_status_s + STATUS_PERIOD_S, now)
+        # one write per node and pass: at 30 vessels and speedup 5 that is thousands of packets a second
+        batches: dict[str, list[bytes]] = {}
         for name, data in self.channel.pop_due(now):
-            self._send(self.endpoints[name], data)
+            batches.setdefault(name, []).append(data)
+        for name, datas in batches.items():
+            self._send(self.endpoints[name], datas)
         if time.monotonic() >= self._next_report_wall:
             self.write_report()
             self._next_report_wall = time.monotonic() + REPORT_PERIOD_S
@@ -272,17 +276,20 @@ class RadioEmulator:
         for pkt in ep.splitter.feed(data):
             self.channel.submit(ep.name, pkt, now)
 
-    def _send(self, ep: _Endpoint, data: bytes) -> None:
+    def _send(self, ep: _Endpoint, datas: list[bytes]) -> None:
+        """Hand packets (mesh: datagrams) due now to the node."""
         if ep.sock is not None:
-            if ep.peer is None:
-                ep.undeliverable += 1
-                return
-            try:
-                ep.sock.sendto(data, ep.peer)
-            except OSError as exc:   # a full socket buffer or a node gone: the datagram is lost, as on air
-                ep.write_dropped_b += len(data)
-                log.debug("%s: send: %s", ep.name, exc)
+            for data in datas:
+                if ep.peer is None:
+                    ep.undeliverable += 1
+                    continue
+                try:
+                    ep.sock.sendto(data, ep.peer)
+                except OSError as exc:   # a full socket buffer or a node gone: the datagram is lost, as on air
+                    ep.write_dropped_b += len(data)
+                    log.debug("%s: send: %s", ep.name, exc)
             return
+        data = b"".join(datas)
         if self._unread_b(ep) >= MAX_UNREAD_B:
             # a host that does not read its serial port (or has not opened it yet) loses what the radio
             # sends, as a UART overruns; the node does not get a backlog of stale packets when it starts
