@@ -61,7 +61,7 @@ from usv_common.radio_model import PRESETS, RadioModelError, RadioPreset
 log = logging.getLogger(__name__)
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 READ_CHUNK_B = 4096
-MAX_INGRESS_BACKLOG_B = 4096     # bytes on a node's serial line before the emulator stops reading it (UART back-pressure)
+MAX_INGRESS_BACKLOG_B = 4096     # bytes on a node's serial line before it is no longer read (UART back-pressure)
 MAX_WRITE_BACKLOG_B = 65536      # bytes waiting for a full pty; beyond: dropped, counted
 MAX_UNREAD_B = 2048              # bytes a node has left unread on its pty before more are dropped (a UART overruns)
 MAX_DATAGRAM_B = 65535

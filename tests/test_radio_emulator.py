@@ -158,7 +158,7 @@ def test_every_other_node_hears_each_packet_in_order_and_the_sender_never_hears_
 def test_turnaround_is_charged_only_when_the_transmitter_changes() -> None:
     ch = Channel(SIK57, ["a", "b"])
     pkt = heartbeat(packer(1))
-    for i in range(5):
+    for _ in range(5):
         ch.submit("a", pkt, 0.0)
     ch.advance(1.0)
     assert ch.turnarounds == 0
