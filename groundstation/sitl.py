@@ -428,8 +428,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             r = json.loads((run_dir / "radio.json").read_text())
             print(f"usv-sitl: radio {r['preset']}: utilisation {r['utilisation']:.3f} over {r['interval_s']:.0f} s "
-                  f"(busiest {r['utilisation_window_s']:g} s: {r['utilisation_max_window']:.3f}), {r['frames']} frames, "
-                  f"{r['dropped_frames']} dropped (radio.json)")
+                  f"(busiest {r['utilisation_window_s']:g} s: {r['utilisation_max_window']:.3f}), "
+                  f"{r['frames']} frames, {r['dropped_frames']} dropped (radio.json)")
         except (OSError, ValueError, KeyError) as exc:
             print(f"usv-sitl: no radio report: {exc}", file=sys.stderr)
     print(f"usv-sitl: run folder {run_dir}; {'mission succeeded' if code == 0 else 'mission FAILED'}")
