@@ -82,7 +82,12 @@ def crc_extras() -> dict[int, int]:
 
 
 class RadioStatusPacker:
-    """Packs SiK-style RADIO_STATUS packets (unsigned MAVLink 2) with pymavlink's common dialect."""
+    """Packs one radio's SiK-style RADIO_STATUS packets (unsigned MAVLink 2) with pymavlink's common dialect.
+
+    One per node, as each SiK radio numbers its own reports.  pymavlink's pack() does not advance
+    the sequence number (only send() does), so it is advanced here: otherwise two reports with the
+    same fields would be byte-identical, and a shared-medium link drops those as duplicates.
+    """
 
     def __init__(self) -> None:
         from pymavlink.dialects.v20 import common
@@ -91,7 +96,9 @@ class RadioStatusPacker:
 
     def pack(self, txbuf_pct: int, rxerrors: int) -> bytes:
         msg = self._mav.radio_status_encode(RSSI, RSSI, txbuf_pct, NOISE, NOISE, rxerrors & 0xFFFF, 0)
-        return bytes(msg.pack(self._mav))
+        data = bytes(msg.pack(self._mav))
+        self._mav.seq = (self._mav.seq + 1) % 256
+        return data
 
 
 @dataclasses.dataclass
@@ -130,7 +137,7 @@ class RadioEmulator:
         self._t0 = time.monotonic()
         self._sel = selectors.DefaultSelector()
         self._stop = False
-        self._status = RadioStatusPacker() if preset.medium == "serial" else None
+        self._status = {n: RadioStatusPacker() for n in names} if preset.medium == "serial" else None
         self._next_status_s = STATUS_PERIOD_S
         self._next_report_wall = 0.0
         self.endpoints: dict[str, _Endpoint] = {}
@@ -328,7 +335,7 @@ class RadioEmulator:
         assert self._status is not None
         for name, ep in self.endpoints.items():
             runs = ep.splitter.counters.garbage_runs if ep.splitter is not None else 0
-            self.channel.inject(name, self._status.pack(self.channel.txbuf_free_pct(name), runs), now)
+            self.channel.inject(name, self._status[name].pack(self.channel.txbuf_free_pct(name), runs), now)
 
     # ---- report --------------------------------------------------------------------------------
     def report(self) -> dict[str, Any]:

@@ -326,6 +326,8 @@ def test_radio_status_has_sik_ids_and_txbuf_falls_when_a_node_floods(tmp_path: P
             assert m.get_msgbuf()[0] == 0xFD and m.get_msgbuf()[2] & 0x01 == 0   # MAVLink 2, unsigned
             assert 0 <= m.txbuf <= 100 and m.fixed == 0
     assert min(m.txbuf for m in status["a"]) <= 20      # the flooding node's buffer is nearly full
+    for msgs in status.values():                         # each radio numbers its reports: never byte-identical
+        assert [m.get_seq() for m in msgs] == [k % 256 for k in range(msgs[0].get_seq(), msgs[0].get_seq() + len(msgs))]
     assert all(m.txbuf == 100 for m in status["b"])      # the quiet node's is empty
     node_a = next(n for n in rep["nodes"] if n["name"] == "a")
     assert node_a["dropped_packets"] > 0 and rep["dropped_frames"] == node_a["dropped_packets"]
