@@ -483,14 +483,14 @@ SCENARIO = ROOT / "config" / "scenarios" / "three_line.yaml"
 
 
 def test_usv_sitl_refuses_an_unknown_radio_preset(capsys: pytest.CaptureFixture[str]) -> None:
-    from groundstation.sitl import main
+    from sitl.launcher import main
 
     assert main([str(SCENARIO), "--radio", "sik999"]) == 2
     assert "sik57" in capsys.readouterr().err
 
 
 def test_launcher_gives_each_fleet_process_its_radio_node(tmp_path: Path) -> None:
-    from groundstation.sitl import SitlRun
+    from sitl.launcher import SitlRun
 
     plain = SitlRun(str(SCENARIO), 5.0, None, None, tmp_path / "udp", signing=False)
     assert plain.gs_fleet_link() == "udpin:127.0.0.1:0"         # without --radio: today's links
@@ -531,7 +531,7 @@ def _fleet_speaks_serial() -> bool:
 @pytest.mark.skipif(not _fleet_speaks_serial(), reason="the serial fleet transport (issue 12 item 1) is not here")
 @pytest.mark.parametrize("preset", ["sik57", "mesh"])
 def test_a_mission_runs_end_to_end_through_the_emulated_radio(tmp_path: Path, preset: str) -> None:
-    from groundstation.sitl import launch
+    from sitl.launcher import launch
 
     code, metrics, fleet = launch(str(SCENARIO), 5.0, None, None, tmp_path, 240.0, live=False, radio=preset)
     assert code == 0 and metrics is not None and metrics["min_separation_m"] > 2.5
