@@ -162,9 +162,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # pymavlink raises many kinds for a bad device
         print(f"usv-onboard: cannot open the vehicle link {vehicle}: {exc}", file=sys.stderr)
         return EXIT_FAIL
+    from usv_common.mavlink.budget import settings_of
     clock = ScaledClock(args.speedup) if args.speedup != 1.0 else MonotonicClock()
     node = Onboard(cfg.node, link, fleet_sock, clock, cfg.link.state_rate_hz, cfg.link.telemetry_rate_hz,
-                   cfg.link.gcs_rate_hz, cfg.link.gcs_status_rate_hz)
+                   cfg.link.gcs_rate_hz, cfg.link.gcs_status_rate_hz, airtime=settings_of(cfg.link, cfg.source))
     if key is not None:
         fleet_sock.sign_outgoing(node.codec.mav)
     stop = {"flag": False}

@@ -53,6 +53,22 @@ class LinkParams:
     gcs_status_rate_hz: float = param(0.5, "Hz", 0.0, 10.0,
                                       "rate of the vehicle's SYS_STATUS, VFR_HUD, GPS_RAW_INT and BATTERY_STATUS "
                                       "relayed for the ground control station; 0 = not relayed")
+    capacity: str = param("none", "-", None, None,
+                          "the fleet link's capacity for the airtime allocation: none (the rates above, as "
+                          "configured), bytes per second (e.g. '5760'), or a radio preset (sik57, sik250, mesh); "
+                          "the same on every vessel and the ground station (README: Airtime)")
+    airtime_target: float = param(0.8, "-", 0.1, 1.0,
+                                  "fraction of the link's air time the allocation plans to use")
+    broadcast_rate_hz: float = param(10.0, "Hz", 1.0, 100.0,
+                                     "the ground station's structure broadcast rate (its formation.rate_hz) that "
+                                     "the airtime allocation counts")
+
+    def check(self) -> None:
+        from usv_common.airtime import parse_capacity
+        try:
+            parse_capacity(self.capacity)
+        except ConfigError as exc:
+            raise ValueError(f"capacity: {exc.reason}") from None
 
 
 # What the paper setting changes in the onboard groups: the text read literally.

@@ -10,6 +10,7 @@ process never moves the vessel again.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -22,6 +23,8 @@ from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, MODE_NAMES, Authority, a
                            operator_request, release, request, wanted_mode)
 from onboard.vehicle import VehicleLink
 from usv_common.clock import Clock
+from usv_common.airtime import Allocation, FlowControl, flow_control_step, neighbour_stale_s, slowed_rate_hz
+from usv_common.mavlink.budget import AirtimeSettings, fleet_allocation
 from usv_common.mavlink.codec import FleetCodec
 from usv_common.mavlink.fleet_link import FleetSocket
 from usv_common.messages import Health, MissionState
@@ -59,7 +62,7 @@ class Onboard:
 
     def __init__(self, cfg: NodeConfig, vehicle: VehicleLink, fleet: FleetSocket, clock: Clock,
                  state_rate_hz: float = 5.0, telemetry_rate_hz: float = 20.0, gcs_rate_hz: float = 2.0,
-                 gcs_status_rate_hz: float = 0.5) -> None:
+                 gcs_status_rate_hz: float = 0.5, airtime: AirtimeSettings | None = None) -> None:
         self.cfg = cfg
         self.vehicle = vehicle
         self.fleet = fleet
@@ -89,6 +92,14 @@ class Onboard:
         self.auth = Authority()
         self._operator_asked: str | None = None   # an operator's takeover request seen on the relay this tick
         self._handback_asked = False               # a GCS asked for GUIDED on the relay this tick
+        # airtime discipline (usv_common.airtime): None = the configured rates, as they are
+        self.airtime = airtime
+        self.allocation: Allocation | None = None
+        self.flow = FlowControl()
+        self._airtime_n: int | None = None
+        self._radio_report: object | None = None
+        self._gcs_relay_on = gcs_rate_hz > 0
+        self._configured_stale_s = cfg.node.neighbour_stale_s
 
     # ------------------------------------------------------------ loop
     def run(self, duration_s: float | None = None, should_stop: Callable[[], bool] = lambda: False) -> None:
@@ -120,6 +131,7 @@ class Onboard:
                 self.auth = release(self.auth)
                 self._announce("handed back by the ground station (usv-gs release)")
         self._housekeeping(now)
+        self._apply_airtime(now)
         v = self.vehicle.view
         self.auth, event = authority_step(self.auth, v.mode, v.armed, self._operator_asked, self._handback_asked)
         self._operator_asked = None
@@ -232,7 +244,7 @@ class Onboard:
         own (one per source), so the GCS counts only what is lost between here and it.
         """
         v = self.vehicle.view
-        if self.gcs_period_s == math.inf or v.sysid is None:
+        if not self._gcs_relay_on or v.sysid is None:
             return
         if self.relay_codec is None:
             self.relay_codec = FleetCodec(v.sysid, v.compid, self.codec.mod)
@@ -256,6 +268,45 @@ class Onboard:
             # the codec clamps what exceeds its type (PX4's custom_mode > 255 is fine in HEARTBEAT's uint32,
             # not in a uint8) and drops what it cannot pack, counting both: nothing raises into the loop
             self.fleet.send(self.relay_codec.pack(m))
+
+    def _apply_airtime(self, now: float) -> None:
+        """The allocated rates once the fleet's size is known (from the formation), slowed by the radio's txbuf."""
+        if self.airtime is None:
+            return
+        bc = self.inbox.broadcast
+        ann = self.inbox.formations.get(bc.shape_version) if bc is not None else None
+        if ann is not None and len(ann.shape.slots) != self._airtime_n:
+            self._airtime_n = len(ann.shape.slots)
+            a = fleet_allocation(self.airtime, self._airtime_n, self.fleet.signed,
+                                 bool(getattr(self.fleet, "shared", False)))
+            self.allocation = a
+            (log.warning if a.cuts else log.info)(
+                "vessel %d: airtime on %s for %d vessels: %s (planned %.0f %% of the air, default %.0f %%)%s",
+                self.cfg.vessel, a.capacity, self._airtime_n, a.cut_text() or "nothing cut", 100 * a.utilisation,
+                100 * a.utilisation_default, "; OVERLOAD: the fleet does not fit even at the floors"
+                if not a.fits else "")
+        alloc = self.allocation
+        if alloc is None:
+            return
+        report = getattr(self.fleet, "radio_status", None)   # a SiK radio's latest RADIO_STATUS (serial links)
+        if report is not None and report is not self._radio_report:
+            self._radio_report = report
+            self.flow = flow_control_step(self.flow, float(getattr(report, "txbuf", math.nan)))
+        r, d = alloc.rates_hz, self.airtime.rates
+        slow = self.flow.slowdown_s
+        state_hz = slowed_rate_hz(r["state"], d.state_floor_hz, slow)
+        self.state_period_s = 1.0 / state_hz
+        fast_hz = slowed_rate_hz(r["gcs_fast"], d.gcs_fast_floor_hz, slow)
+        status_hz = slowed_rate_hz(r["gcs_status"], d.gcs_status_floor_hz, slow)
+        self.gcs_period_s = 1.0 / fast_hz if fast_hz > 0 else math.inf
+        self.gcs_status_period_s = 1.0 / status_hz if status_hz > 0 else math.inf
+        # neighbours send as slowly as this (their floor, where a radio's txbuf may slow them): not stale before
+        lowest = d.state_floor_hz if report is not None else r["state"]
+        stale = neighbour_stale_s(self._configured_stale_s, lowest)
+        if stale != self.cfg.node.neighbour_stale_s:
+            log.info("vessel %d: neighbours stale after %.1f s (states at %.2f Hz or more)", self.cfg.vessel, stale,
+                     lowest)
+            self.cfg = dataclasses.replace(self.cfg, node=dataclasses.replace(self.cfg.node, neighbour_stale_s=stale))
 
     def _housekeeping(self, now: float) -> None:
         v = self.vehicle.view
@@ -301,4 +352,6 @@ class Onboard:
         v = self.vehicle.view
         mode = MODE_NAMES.get(v.mode, str(v.mode)) if v.mode is not None else "?"
         return (f"vessel {self.cfg.vessel} mode {mode} {'armed' if v.armed else 'disarmed'} "
-                f"cmd {self.counters.last_cmd[0]:.2f} m/s {self.counters.last_cmd[1]:+.2f} rad/s")
+                f"cmd {self.counters.last_cmd[0]:.2f} m/s {self.counters.last_cmd[1]:+.2f} rad/s"
+                + (f" state {1.0 / self.state_period_s:.2f} Hz (airtime {self.allocation.verdict})"
+                   if self.allocation is not None else ""))

@@ -177,12 +177,20 @@ def test_slowed_rate_bounded_by_floor(rate: float, floor: float, slowdown: float
 
 def test_meter_measures_per_window() -> None:
     m = AirtimeMeter(bytes_capacity(1000).air_time_s, window_s=2.0)
-    assert not m.update(0.0)
-    for _ in range(10):
-        m.sent(100)
-        m.heard(50)
-    assert not m.update(1.0) and math.isnan(m.utilisation)
-    assert m.update(2.0)
-    assert m.sent_b_s == pytest.approx(500.0) and m.heard_b_s == pytest.approx(250.0)
-    assert m.utilisation == pytest.approx(0.75)
-    assert m.update(4.0) and m.utilisation == 0.0 and m.peak_utilisation == pytest.approx(0.75)
+    assert not m.update(0.0, 5, 500, 0, 0)                 # the totals before the first window do not count
+    assert not m.update(1.0, 10, 1000, 10, 500) and math.isnan(m.utilisation)
+    assert m.update(2.0, 15, 1500, 20, 1000)
+    assert m.sent_b_s == pytest.approx(500.0) and m.heard_b_s == pytest.approx(500.0)
+    assert m.utilisation == pytest.approx(1.0)
+    assert m.update(4.0, 15, 1500, 20, 1000) and m.utilisation == 0.0 and m.peak_utilisation == pytest.approx(1.0)
+
+
+def test_meter_per_packet_cost_and_no_capacity() -> None:
+    cap = parse_capacity("sik57", presets=rm)
+    m = AirtimeMeter(cap.air_time_s, window_s=1.0)
+    m.update(0.0, 0, 0, 0, 0)
+    m.update(1.0, 10, 1000, 0, 0)
+    assert m.utilisation == pytest.approx(10 * rm.frame_air_time_s(rm.PRESETS["sik57"], 100))
+    bare = AirtimeMeter(None, window_s=1.0)
+    bare.update(0.0, 0, 0, 0, 0)
+    assert bare.update(1.0, 3, 300, 0, 0) and math.isnan(bare.utilisation) and bare.sent_b_s == 300.0

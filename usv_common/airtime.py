@@ -31,7 +31,7 @@ when the buffer is nearly full, slowly when it empties), bounded by the floors.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, Callable, Mapping, Sequence
 
@@ -319,7 +319,6 @@ TXBUF_VERY_LOW, TXBUF_LOW, TXBUF_HIGH, TXBUF_VERY_HIGH = 20, 50, 90, 95
 SLOW_LOT_S, SLOW_BIT_S, FAST_LOT_S, FAST_BIT_S = 0.060, 0.020, 0.040, 0.020
 SLOWDOWN_MAX_S = 2.0          # no further slowing once the slowdown reaches this
 SLOWDOWN_FAST_FLOOR_S = 0.2   # the big speed-up step only above this slowdown
-RADIO_STATUS_MAX_AGE_S = 5.0  # an older report says nothing about the buffer now
 
 
 @dataclass(frozen=True)
@@ -357,42 +356,39 @@ def slowed_rate_hz(rate_hz: float, floor_hz: float, slowdown_s: float) -> float:
 # ------------------------------------------------------------------ measured use
 @dataclass
 class AirtimeMeter:
-    """Bytes and air time a process sends and hears, per window, against the capacity."""
+    """A process's measured use of the air, from its link's running totals of packets and bytes.
 
-    air_time_s: Callable[[int], float]
+    Each window: bytes per second sent and heard, and the utilisation = air time of what was sent
+    and heard per second (each packet costed at the window's mean size for the capacity; NaN
+    without a capacity).  On a shared medium a process hears every other sender's packets, so
+    sent + heard is the whole channel; on point-to-point links it is this process's share.
+    """
+
+    air_time_s: Callable[[int], float] | None
     window_s: float = 5.0
     _t0: float = -math.inf
-    _sent_b: int = 0
-    _heard_b: int = 0
-    _air_s: float = 0.0
+    _last: tuple[int, int, int, int] = (0, 0, 0, 0)
     sent_b_s: float = 0.0
     heard_b_s: float = 0.0
     utilisation: float = math.nan        # of the last full window (NaN before the first)
     peak_utilisation: float = 0.0
-    history: list[float] = field(default_factory=list)
+    windows: int = 0
 
-    def sent(self, n_b: int) -> None:
-        self._sent_b += n_b
-        self._air_s += self.air_time_s(n_b)
-
-    def heard(self, n_b: int) -> None:
-        self._heard_b += n_b
-        self._air_s += self.air_time_s(n_b)
-
-    def update(self, now_s: float) -> bool:
-        """Close the window when it is over; True when a new measurement was made."""
+    def update(self, now_s: float, tx_packets: int, tx_bytes: int, rx_packets: int, rx_bytes: int) -> bool:
+        """Give the totals so far; True when a window closed and a new measurement was made."""
+        totals = (tx_packets, tx_bytes, rx_packets, rx_bytes)
         if not math.isfinite(self._t0):
-            self._t0 = now_s
-            self._sent_b = self._heard_b = 0
-            self._air_s = 0.0
+            self._t0, self._last = now_s, totals
             return False
         dt = now_s - self._t0
         if dt < self.window_s:
             return False
-        self.sent_b_s, self.heard_b_s = self._sent_b / dt, self._heard_b / dt
-        self.utilisation = self._air_s / dt
-        self.peak_utilisation = max(self.peak_utilisation, self.utilisation)
-        if len(self.history) < 10000:
-            self.history.append(self.utilisation)
-        self._t0, self._sent_b, self._heard_b, self._air_s = now_s, 0, 0, 0.0
+        tp, tb, rp, rb = (max(0, a - b) for a, b in zip(totals, self._last))
+        self.sent_b_s, self.heard_b_s = tb / dt, rb / dt
+        if self.air_time_s is not None:
+            air = sum(n * self.air_time_s(round(b / n)) for n, b in ((tp, tb), (rp, rb)) if n > 0)
+            self.utilisation = air / dt
+            self.peak_utilisation = max(self.peak_utilisation, self.utilisation)
+        self.windows += 1
+        self._t0, self._last = now_s, totals
         return True

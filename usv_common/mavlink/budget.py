@@ -9,9 +9,11 @@ side, and every process gets the same numbers without encoding anything.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
-from usv_common.airtime import PacketSizes
+from usv_common.airtime import (DEFAULT_TARGET, Allocation, DefaultRates, LinkCapacity, PacketSizes, allocate,
+                                fleet_streams, parse_capacity)
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import CHUNK
 
@@ -39,3 +41,41 @@ def packet_sizes(vessels: int, signed: bool, mod: Any = None) -> PacketSizes:
                        shape_chunks=max(1, math.ceil(vessels / CHUNK)), shape_ack=f("usv_shape_ack"),
                        gcs_heartbeat=f("heartbeat"), gcs_fast=tuple(f(n) for n in GCS_FAST_MESSAGES),
                        gcs_status=tuple(f(n) for n in GCS_STATUS_MESSAGES))
+
+
+@dataclass(frozen=True)
+class AirtimeSettings:
+    """A process's declared link capacity and the default rates it assumes for every sender."""
+
+    capacity: LinkCapacity
+    rates: DefaultRates = DefaultRates()
+    target: float = DEFAULT_TARGET
+
+
+def fleet_allocation(settings: AirtimeSettings, vessels: int, signed: bool, shared: bool) -> Allocation:
+    """The allocation for this fleet: the same in every process given the same settings.
+
+    shared: vessels hear each other on the medium (each state once on the air); otherwise the
+    ground station forwards each state to the other vessels-1 (point-to-point links).
+    """
+    streams = fleet_streams(packet_sizes(vessels, signed), vessels, settings.rates,
+                            state_copies=0 if shared else vessels - 1)
+    return allocate(streams, settings.capacity, settings.target)
+
+
+def default_rates(link: Any) -> DefaultRates:
+    """The DefaultRates of an onboard LinkParams group (its rates and the broadcast rate it declares).
+
+    The heartbeats (1 Hz) and the announcement repeat (2 Hz) are the processes' own constants, the
+    DefaultRates defaults; groundstation.process and onboard.process use the same.
+    """
+    return DefaultRates(structure_hz=float(link.broadcast_rate_hz), state_hz=float(link.state_rate_hz),
+                        gcs_fast_hz=float(link.gcs_rate_hz), gcs_status_hz=float(link.gcs_status_rate_hz))
+
+
+def settings_of(link: Any, source: str = "<config>", capacity: str | None = None) -> AirtimeSettings | None:
+    """The airtime settings of a LinkParams group (capacity overridden by `capacity` if given), or None."""
+    cap = parse_capacity(capacity if capacity is not None else link.capacity, source, "params.link.capacity")
+    if cap is None:
+        return None
+    return AirtimeSettings(cap, default_rates(link), float(link.airtime_target))
