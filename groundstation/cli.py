@@ -277,6 +277,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_connection(args.control, "--control", "", ("udpin",), allow_port_0=True, loopback_only=True)
     if args.gcs != "none":
         check_connection(args.gcs, "--gcs", "", ("udpin", "udpout"), allow_port_0=True)
+    if args.link_capacity is not None:
+        from usv_common.airtime import parse_capacity
+        parse_capacity(args.link_capacity, "--link-capacity", "")   # ConfigError (exit 2) before anything opens
     try:
         ctl.secure_registry(create=True)
     except ctl.RegistryRefused as exc:
@@ -347,7 +350,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, on_signal)
     status = (lambda line: print(line, flush=True)) if not args.quiet else None
     gs = GroundStation(sc, fleet, clock, sc.origin, tlog, args.wait_timeout, status,
-                       checkpoint=run_dir / "checkpoint.json", resume=args.resume, control=control, gcs=gcs)
+                       checkpoint=run_dir / "checkpoint.json", resume=args.resume, control=control, gcs=gcs,
+                       link_capacity=args.link_capacity)
     if key is not None:
         fleet.sign_outgoing(gs.codec.mav)
         log.info("fleet link signed (MAVLink 2 signing)")
@@ -660,6 +664,23 @@ def _drift_text(r: dict[str, Any]) -> str:
     return f"{math.hypot(x, y):>9.2f} {math.degrees(math.atan2(y, x)) % 360.0:>4.0f}"
 
 
+def airtime_lines(doc: dict[str, Any] | None) -> list[str]:
+    """The status table's airtime lines from the ground station's airtime document."""
+    if not doc:
+        return []
+    def pct(x: Any) -> str:
+        return f"{100 * x:.0f} %" if isinstance(x, (int, float)) else "-"
+    cap = doc.get("capacity")
+    out = [f"airtime: sent {doc.get('sent_b_s') or 0:.0f} B/s, heard {doc.get('heard_b_s') or 0:.0f} B/s"
+           + (f", measured {pct(doc.get('measured'))} of {cap} (planned {pct(doc.get('planned'))}, target "
+              f"{pct(doc.get('target'))}, {doc.get('verdict')})" if cap else " (no link capacity declared)")]
+    cut = doc.get("cut") or {}
+    if cut:
+        out.append(("airtime OVERLOAD, at the floors: " if doc.get("verdict") == "overload" else "airtime cut: ")
+                   + ", ".join(f"{k} {v[0]:g} -> {v[1]:g} Hz" for k, v in cut.items()))
+    return out
+
+
 def cmd_status(args: argparse.Namespace) -> int:
     import time as _time
 
@@ -674,8 +695,8 @@ def cmd_status(args: argparse.Namespace) -> int:
         rows = status_rows(st)
         mission = st.get("mission", {})
         if args.json:
-            print(json.dumps({"ground_station": gs["name"], "answer": reply.text, "mission": mission, "vessels": rows},
-                             default=str))
+            print(json.dumps({"ground_station": gs["name"], "answer": reply.text, "mission": mission, "vessels": rows,
+                              "airtime": st.get("airtime")}, default=str))
         else:
             gd = mission.get("goal_distance_m")
             print(f"{gs['name']}: {reply.text}; t = {mission.get('time_s', 0.0):.1f} s; shape "
@@ -693,6 +714,8 @@ def cmd_status(args: argparse.Namespace) -> int:
                       f"{f('tracking_error_m', '.2f'):>7} {f('neighbour_error_m', '.2f'):>9} {_drift_text(r)}"
                       + ("  LOST" if r["lost"] else "") + ("  OUTSIDE FENCE" if (r["health"] or 0) & 32 else "")
                       + ("  OPERATOR OVERRIDE" if r["override"] else ""))
+            for line in airtime_lines(st.get("airtime")):
+                print(line)
         if args.watch is None:
             return EXIT_OK
         sys.stdout.flush()
@@ -749,6 +772,10 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--name", default=None, help="name the operator's commands use (--gs NAME); default the mission's")
     p.add_argument("--resume", action="store_true",
                    help="resume the mission of RUN_DIR/checkpoint.json (after a ground-station restart)")
+    p.add_argument("--link-capacity", default=None, metavar="CAP",
+                   help="the fleet link's capacity for the airtime allocation: none, bytes per second (5760) or a "
+                        "radio preset (sik57, sik250, mesh); default the scenario's params.link.capacity; every "
+                        "vessel must declare the same (README: Airtime)")
 
 
 Command = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from groundstation.airtime_report import airtime_text_id, parse_airtime_chunks
 from usv_common.errors import UsvError
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import decode_state
@@ -259,6 +260,7 @@ def send_command(port: int, command: int, param1: float = 0.0, param2: float = 0
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.1)
     status: dict[str, Any] = {"vessels": {}, "links": {}}
+    airtime_chunks: dict[int, str] = {}
     ack = None
     try:
         sock.sendto(bytes(msg.pack(mav)), ("127.0.0.1", port))
@@ -292,10 +294,13 @@ def send_command(port: int, command: int, param1: float = 0.0, param2: float = 0
                         status["vessels"][vs.vessel] = vs
                 elif kind == "USV_SHAPE":
                     status.setdefault("shape_chunks", []).append(m)
+                elif kind == "STATUSTEXT" and getattr(m, "id", 0) == airtime_text_id(seq):
+                    airtime_chunks[int(m.chunk_seq)] = _text(m.text)
     finally:
         sock.close()
     if ack is None:
         raise NoGroundStation(f"no answer from the ground station on 127.0.0.1:{port} within {timeout_s:.0f} s")
+    status["airtime"] = parse_airtime_chunks(airtime_chunks)
     return Reply(ack.result == 0, _text(ack.text), status if command == CMD_STATUS else None)
 
 

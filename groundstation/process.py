@@ -31,6 +31,7 @@ from groundstation.station import (GsState, current, frame_of, gs_init, gs_resum
 from groundstation.gcs_link import GcsLink
 from onboard.inbox import GS_SYSID, VEHICLE_TO_GCS
 from onboard.vehicle import COMPANION_COMPONENT
+from groundstation.airtime_report import AirtimeReport
 from usv_common.clock import Clock
 from usv_common.errors import FormationError, UsvError
 from usv_common.geo import Origin
@@ -103,7 +104,7 @@ class GroundStation:
                  tlog: TlogWriter | None = None, wait_timeout_s: float = 60.0,
                  status: Callable[[str], None] | None = None, checkpoint: Path | None = None,
                  resume: bool = False, control: FleetSocket | None = None,
-                 gcs: GcsLink | FleetSocket | None = None) -> None:
+                 gcs: GcsLink | FleetSocket | None = None, link_capacity: str | None = None) -> None:
         self.sc = sc
         self.cfg = sc.gs_config()
         self.fleet = fleet
@@ -135,6 +136,9 @@ class GroundStation:
         self._requesters: dict[tuple[int, int], Any] = {}
         self._next_checkpoint = -math.inf
         self._resume_mt = 0.0
+        # airtime discipline: the scenario's params.link.capacity, or --link-capacity (None = today's rates)
+        self.airtime = AirtimeReport.of(sc, fleet, len(self.vessels), link_capacity)
+        self.announce_period_s = self.airtime.announce_period_s(ANNOUNCE_PERIOD_S)
         if resume:
             self._load_checkpoint()
 
@@ -227,7 +231,7 @@ class GroundStation:
     def _announce(self, now: float) -> None:
         if now < self._next_announce:
             return
-        self._next_announce = now + ANNOUNCE_PERIOD_S
+        self._next_announce = now + self.announce_period_s
         version = self.gs.shape_version
         if all(v.acked_version >= version for v in self.vessels.values()):
             return
@@ -253,6 +257,7 @@ class GroundStation:
         if self._t_start is None:
             self._t_start = now
         self._receive(now)
+        self.announce_period_s = self.airtime.tick(now, self.fleet, self.gcs, ANNOUNCE_PERIOD_S, self.codec)
         if self.control is not None:
             for msg, addr in self.control.recv():
                 if msg.get_type() == "USV_COMMAND":
@@ -393,6 +398,8 @@ class GroundStation:
                     answer += ", rejected " + " ".join(f"{k} {n}" for k, n in rej.items())
                 if self.recording_failed:
                     answer += ", RECORDING FAILED"
+                if self.airtime.brief():
+                    answer += f", {self.airtime.brief()}"
             elif self.phase not in ("running", "assigning", "waiting") or self.gs.mission == MissionState.ABORTED:
                 ok, answer = False, f"the mission is {self.phase} ({self.gs.mission.name.lower()})"
             elif c == CMD_SHAPE:
@@ -458,6 +465,7 @@ class GroundStation:
                 if v.state_raw:
                     packets.append(v.state_raw)
             packets += [self.codec.pack(x) for x in self.codec.shape(current(self.gs))]
+            packets += [self.codec.pack(x) for x in self.airtime.status_messages(self.codec.mod, seq)]
         for p in packets:
             self.control.send(p, addr)
 
@@ -557,6 +565,7 @@ class GroundStation:
             lines.append(f"  vessel {v.vessel} (sysid {v.vessel + 1}) slot {s.slot}: ({s.hull_x_m:7.1f}, "
                          f"{s.hull_y_m:7.1f}) m {s.speed_m_s:4.2f} m/s track {track:5.2f} m"
                          f"{' LOST' if v.lost else ''}{' OUTSIDE FENCE' if s.health & Health.OUTSIDE_FENCE else ''}")
+        lines += self.airtime.status_lines()
         rej = self.link_rejections()
         if any(rej.values()):
             detail = f" ({', '.join(f'{k} {n}' for k, n in sorted(self.gcs.counters().items()))})" \
