@@ -1,6 +1,19 @@
-"""Link budget of the fleet on one 57,600 baud telemetry radio, at the default rates.
+"""Link budget of the fleet: the airtime allocation per radio preset, then the 57,600 baud analysis.
 
-Run: .venv/bin/python benchmarks/bench_link_budget.py
+Run: .venv/bin/python benchmarks/bench_link_budget.py [--json FILE]
+
+First table (the airtime allocation, usv_common.airtime): per radio preset
+(sik57, sik250, mesh) and fleet size (12, 24, 30 signed vessels), the rates
+every process computes for that capacity (fleet_allocation: nominal full-frame
+sizes, the shared topology: each packet once on the air, vessels hear each
+other, nothing forwarded), and the air utilisation those rates give by the
+emulator's accounting (usv_common.radio_model.predict_utilisation) on flows
+built from the real encoded sizes measured below.  "running" is the steady
+mission (structure, heartbeats, states, GCS relay); "announcing" adds the
+origin + shape repeats and their acks (only until every vessel acknowledges).
+--json FILE writes these rows, for a comparison with the emulator's radio.json.
+
+Second part, unchanged: the bytes-per-second analysis at the default rates.
 
 Sizes are real encoded sizes: every message is packed with
 usv_common.mavlink.codec.FleetCodec (MAVLink 2, trailing-zero truncation
@@ -17,8 +30,8 @@ directions sharing 57,600 baud = 5,760 B/s with 8N1 framing).  Two topologies:
   groundstation.process does; needed when vessels cannot hear each other);
 - direct: vessels hear each other's states; nothing is forwarded (MAVLink
   routing does not send a packet back out on the link it came in on).
-The ground station sends no HEARTBEAT today; one at 1 Hz (MAVLink's GCS
-convention) is counted anyway and flagged.  Each vessel's onboard also relays
+The ground station's own HEARTBEAT (1 Hz, MAVLink's GCS convention) is
+counted.  Each vessel's onboard also relays
 its autopilot for a ground control station: the autopilot's HEARTBEAT (1 Hz)
 always, GLOBAL_POSITION_INT and ATTITUDE at LinkParams.gcs_rate_hz, SYS_STATUS,
 VFR_HUD, GPS_RAW_INT and BATTERY_STATUS at LinkParams.gcs_status_rate_hz
@@ -27,9 +40,12 @@ shown apart ("gcs") and without it.
 """
 from __future__ import annotations
 
+import argparse
+import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -44,6 +60,23 @@ from usv_common.geo import Origin  # noqa: E402
 from usv_common.mavlink.codec import CHUNK, FleetCodec  # noqa: E402
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState  # noqa: E402
 from usv_common.virtual_structure import Shape, StructureFrame  # noqa: E402
+from usv_common.airtime import PacketSizes, fleet_streams  # noqa: E402
+from usv_common.mavlink.budget import AirtimeSettings, default_rates, fleet_allocation  # noqa: E402
+from usv_common.airtime import preset_capacity  # noqa: E402
+
+PRESET_NAMES = ("sik57", "sik250", "mesh")
+PRESET_SIZES = (12, 24, 30)
+
+
+def radio_model() -> tuple[Any, str]:
+    """usv_common.radio_model, or (until the emulator's branch is merged) the tests' stand-in of its API."""
+    try:
+        from usv_common import radio_model as rm  # type: ignore[attr-defined]
+        return rm, "usv_common.radio_model"
+    except ImportError:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+        from tests import radio_model_standin as rm_standin
+        return rm_standin, "STAND-IN tests/radio_model_standin.py (usv_common.radio_model is not in this tree)"
 
 CAPACITY_B_S = 57600 / 10.0      # 8N1: 10 bits per byte on the serial side
 SIZES = (3, 12, 24)
@@ -72,6 +105,8 @@ def sizes(n: int, signed: bool) -> dict[str, float]:
     shape_packets = [len(gs.pack(m)) for m in gs.shape(ann)]
     gs_hb = len(gs.pack(gs.mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)))
     states, hbs, acks, relay_hb, relay_tm, relay_st = [], [], [], [], [], []
+    each_tm: list[list[int]] = [[], []]
+    each_st: list[list[int]] = [[], [], [], []]
     for i in range(n):
         v = codec(i + 1, 191, signed)
         x, y = 123.4 + slots[i][0], -78.9 + slots[i][1]
@@ -94,10 +129,70 @@ def sizes(n: int, signed: bool) -> dict[str, float]:
             123456789, 3, int(lat * 1e7), int(lon * 1e7), 584000, 80, 120, 99, 4500, 12))))
         relay_st.append(len(a.pack(m.MAVLink_battery_status_message(
             0, 1, 1, 2500, [12600] + [65535] * 9, 1530, 1200, 45000, 87))))
+        for k in range(2):
+            each_tm[k].append(relay_tm[-2 + k])
+        for k in range(4):
+            each_st[k].append(relay_st[-4 + k])
     return {"structure": structure, "origin": origin, "shape_total": sum(shape_packets),
             "shape_packets": len(shape_packets), "gs_heartbeat": gs_hb, "state": sum(states) / n,
             "heartbeat": sum(hbs) / n, "ack": sum(acks) / n, "relay_heartbeat": sum(relay_hb) / n,
-            "relay_telemetry": sum(relay_tm) / n, "relay_status": sum(relay_st) / n}
+            "relay_telemetry": sum(relay_tm) / n, "relay_status": sum(relay_st) / n,
+            "relay_telemetry_each": tuple(sum(x) / n for x in each_tm),
+            "relay_status_each": tuple(sum(x) / n for x in each_st)}
+
+
+def real_packet_sizes(n: int, signed: bool) -> PacketSizes:
+    """The measured (encoded) sizes as the allocation's PacketSizes (means over the fleet, rounded)."""
+    s = sizes(n, signed)
+    return PacketSizes(structure=round(s["structure"]), heartbeat=round(s["heartbeat"]), state=round(s["state"]),
+                       origin=round(s["origin"]), shape=round(s["shape_total"] / s["shape_packets"]),
+                       shape_chunks=int(s["shape_packets"]), shape_ack=round(s["ack"]),
+                       gcs_heartbeat=round(s["relay_heartbeat"]),
+                       gcs_fast=tuple(round(x) for x in s["relay_telemetry_each"]),
+                       gcs_status=tuple(round(x) for x in s["relay_status_each"]))
+
+
+def preset_rows(signed: bool = True) -> list[dict[str, Any]]:
+    """One row per preset and fleet size: the allocation's verdict and rates, and the predicted utilisation."""
+    rm, _ = radio_model()
+    link = LinkParams()
+    rows = []
+    for name in PRESET_NAMES:
+        if name not in rm.PRESETS:
+            continue
+        settings = AirtimeSettings(preset_capacity(rm, name), default_rates(link), link.airtime_target)
+        for n in PRESET_SIZES:
+            a = fleet_allocation(settings, n, signed, shared=True)
+            streams = fleet_streams(real_packet_sizes(n, signed), n, settings.rates, state_copies=0)
+            preset = rm.PRESETS[name]
+
+            def predict(skip: tuple[str, ...], streams: Any = streams, a: Any = a, preset: Any = preset) -> float:
+                flows = [rm.Flow(f.sender, f.size_b, f.rate_hz) for st in streams if st.name not in skip
+                         for f in st.flows(a.rates_hz[st.name])]
+                return float(rm.predict_utilisation(preset, flows))
+
+            rows.append({"preset": name, "vessels": n, "signed": signed, "verdict": a.verdict, "fits": a.fits,
+                         "target": a.target, "rates_hz": dict(a.rates_hz),
+                         "cut": {c.name: [c.default_hz, c.used_hz] for c in a.cuts},
+                         "planned_utilisation": a.utilisation, "default_utilisation": a.utilisation_default,
+                         "predicted_utilisation_running": predict(("announce",)),
+                         "predicted_utilisation_announcing": predict(())})
+    return rows
+
+
+def print_preset_table(rows: list[dict[str, Any]], source: str) -> None:
+    print(f"radio_model: {source}")
+    print("airtime table (signed; shared medium, each packet once; rates = usv_common.airtime allocation at "
+          "params.link defaults; util = predicted air utilisation 0-1 from real encoded sizes; planned = the "
+          "allocation's own figure from full-frame sizes)")
+    print(f"  {'preset':>7} {'N':>3} {'fits':>8} {'structure':>9} {'state':>6} {'gcs_fast':>8} {'gcs_status':>10} "
+          f"{'announce':>8} {'util_running':>12} {'util_announcing':>15} {'planned':>7} {'at_defaults':>11}")
+    for r in rows:
+        h = r["rates_hz"]
+        print(f"  {r['preset']:>7} {r['vessels']:>3} {r['verdict']:>8} {h['structure']:>9g} {h['state']:>6.3g} "
+              f"{h['gcs_fast']:>8.3g} {h['gcs_status']:>10.3g} {h['announce']:>8.3g} "
+              f"{r['predicted_utilisation_running']:>12.3f} {r['predicted_utilisation_announcing']:>15.3f} "
+              f"{r['planned_utilisation']:>7.3f} {r['default_utilisation']:>11.3f}")
 
 
 GCS_HZ = float(getattr(LinkParams(), "gcs_rate_hz", 0.0))   # onboard relay of position and attitude for a GCS
@@ -125,13 +220,24 @@ def max_state_hz(n: int, signed: bool, relay: bool, bc_hz: float, utilisation: f
     return max(0.0, (utilisation * CAPACITY_B_S - b0["total"]) / per_hz)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", metavar="FILE", default=None, help="write the airtime table's rows as JSON to FILE")
+    args = ap.parse_args(argv)
     _fleet.print_header()
+    _, source = radio_model()
+    rows = preset_rows(True)
+    print_preset_table(rows, source)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"radio_model": source, "rows": rows}, fh, indent=2)
+            fh.write("\n")
+    print("bytes-per-second analysis at 57,600 baud (8N1, no radio framing), the default rates:")
     fp, lp = FormationParams(), LinkParams()
     bc_hz, st_hz, hb_hz = fp.rate_hz, lp.state_rate_hz, 1.0 / obp.HEARTBEAT_PERIOD_S
     print(f"capacity_B_s: {CAPACITY_B_S:.0f} (57600 baud, 8N1, both directions shared)")
     print(f"rates_Hz: structure {bc_hz:g}, state {st_hz:g} per vessel, vessel heartbeat {hb_hz:g}, "
-          f"gs heartbeat 1 (counted; groundstation.process sends none today), "
+          f"gs heartbeat 1, "
           f"announce repeat {1.0 / gsp.ANNOUNCE_PERIOD_S:g} until acked, onboard GCS relay "
           f"(LinkParams.gcs_rate_hz) {GCS_HZ:g}: autopilot HEARTBEAT {AUTOPILOT_HB_HZ:g} + "
           f"GLOBAL_POSITION_INT, ATTITUDE at {GCS_HZ:g} each, SYS_STATUS, VFR_HUD, GPS_RAW_INT, BATTERY_STATUS "

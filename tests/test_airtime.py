@@ -194,3 +194,26 @@ def test_meter_per_packet_cost_and_no_capacity() -> None:
     bare = AirtimeMeter(None, window_s=1.0)
     bare.update(0.0, 0, 0, 0, 0)
     assert bare.update(1.0, 3, 300, 0, 0) and math.isnan(bare.utilisation) and bare.sent_b_s == 300.0
+
+
+def test_link_budget_benchmark_rows_hold_to_the_plan(tmp_path) -> None:
+    """bench_link_budget: the real encoded sizes never make the predicted use exceed the allocation's plan."""
+    import json
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import bench_link_budget as bench
+
+    rows = bench.preset_rows(True)
+    assert {(r["preset"], r["vessels"]) for r in rows} == {(p, n) for p in bench.PRESET_NAMES
+                                                           for n in bench.PRESET_SIZES}
+    for r in rows:
+        assert r["predicted_utilisation_running"] <= r["predicted_utilisation_announcing"] <= \
+            r["planned_utilisation"] + 1e-9
+        if r["fits"]:
+            assert r["planned_utilisation"] <= r["target"] + 1e-9
+        assert r["rates_hz"]["state"] >= STATE_FLOOR_HZ
+    out = tmp_path / "lb.json"
+    assert bench.main(["--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert len(doc["rows"]) == len(rows) and doc["radio_model"]
