@@ -208,3 +208,52 @@ def test_gcs_is_told_once_when_rates_are_cut() -> None:
         fleet.close()
         gcs.close()
         gcs_peer.close()
+
+
+def test_onboard_slows_down_on_a_full_radio_buffer_and_back_within_its_floors() -> None:
+    """A SiK radio's RADIO_STATUS (txbuf low) slows the state and GCS relay, never below their floors."""
+    from types import SimpleNamespace
+
+    from onboard.node import NodeConfig
+    from onboard.process import Onboard
+    from onboard.vehicle import VehicleLink
+    from usv_common.airtime import STATE_FLOOR_HZ, bytes_capacity
+    from usv_common.mavlink.budget import AirtimeSettings
+    from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast
+    from usv_common.virtual_structure import Shape, StructureFrame
+
+    autopilot = _udp()
+    link = VehicleLink(f"udpout:127.0.0.1:{autopilot.getsockname()[1]}", 1)
+    fleet = FleetSocket("udpout:127.0.0.1:9")
+    try:
+        ob = Onboard(NodeConfig(0), link, fleet, ManualClock(), 2.0,
+                     airtime=AirtimeSettings(bytes_capacity(1e6)))          # plenty: nothing cut
+        frame = StructureFrame(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+        ob.inbox.broadcast = StructureBroadcast(0.0, MissionState.IDLE, 7, frame)
+        ob.inbox.assembler.done[7] = ShapeAnnouncement(7, Shape("line", ((0.0, 0.0), (0.0, 6.0), (0.0, 12.0))),
+                                                       (0, 1, 2))
+        ob._apply_airtime(0.0)
+        assert ob.allocation is not None and ob.allocation.verdict == "fits"
+        assert ob.state_period_s == pytest.approx(0.5) and ob.cfg.node.neighbour_stale_s == pytest.approx(1.0)
+        periods = []
+        for k in range(60):                                   # the radio's buffer nearly full
+            fleet.radio_status = SimpleNamespace(txbuf=10, rx_s=float(k))  # type: ignore[attr-defined]
+            ob._apply_airtime(float(k))
+            periods.append(ob.state_period_s)
+        assert periods[0] > 0.5 and all(b >= a for a, b in zip(periods, periods[1:]))
+        assert ob.state_period_s == pytest.approx(1.0 / STATE_FLOOR_HZ)      # at the floor, not below
+        # with a radio that may slow them, neighbours are stale only after two periods of the floor
+        assert ob.cfg.node.neighbour_stale_s == pytest.approx(2.0 / STATE_FLOOR_HZ)
+        same = fleet.radio_status  # type: ignore[attr-defined]
+        ob._apply_airtime(61.0)                               # the same report again: counted once
+        assert ob.flow.reports == 60 and fleet.radio_status is same  # type: ignore[attr-defined]
+        n_up = 0
+        while ob.state_period_s > 0.5 + 1e-9 and n_up < 1000:   # the buffer empties: back, slowly
+            fleet.radio_status = SimpleNamespace(txbuf=100)  # type: ignore[attr-defined]
+            ob._apply_airtime(100.0 + n_up)
+            n_up += 1
+        assert ob.state_period_s == pytest.approx(0.5) and n_up > 30
+    finally:
+        fleet.close()
+        link.close()
+        autopilot.close()
