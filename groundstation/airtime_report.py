@@ -18,7 +18,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from usv_common.airtime import Allocation, AirtimeMeter, FlowControl, flow_control_step, slowed_rate_hz
+from usv_common.airtime import (Allocation, AirtimeMeter, FlowControl, flow_control_step, report_txbuf_pct,
+                                slowed_rate_hz)
 from usv_common.mavlink.budget import AirtimeSettings, fleet_allocation, settings_of
 
 log = logging.getLogger(__name__)
@@ -47,6 +48,7 @@ class AirtimeReport:
     flow: FlowControl = field(default_factory=FlowControl)
     told_gcs: bool = False
     _radio_report: object | None = None
+    _next_broadcast_s: float = -math.inf
 
     @classmethod
     def of(cls, sc: Any, fleet: Any, vessels: int, link_capacity: str | None = None) -> "AirtimeReport":
@@ -72,7 +74,7 @@ class AirtimeReport:
         else:
             log.info("airtime on %s: %d vessels fit at the default rates (planned %.0f %% of the air)", a.capacity,
                      vessels, 100 * a.utilisation)
-        return cls(settings, a, AirtimeMeter(settings.capacity.air_time_s))
+        return cls(settings, a, AirtimeMeter(settings.capacity.utilisation))
 
     def announce_period_s(self, default_s: float) -> float:
         if self.allocation is None or self.settings is None:
@@ -80,6 +82,21 @@ class AirtimeReport:
         hz = slowed_rate_hz(self.allocation.rates_hz["announce"], self.settings.rates.announce_floor_hz,
                             self.flow.slowdown_s)
         return 1.0 / hz if hz > 0 else default_s
+
+    def broadcast_due(self, now_s: float, tick_s: float) -> bool:
+        """Whether this tick's structure broadcast goes out (every tick unless its rate was cut).
+
+        On a fixed schedule (no drift), so over time the broadcasts keep the allocated rate.
+        """
+        a = self.allocation
+        if a is None or a.rates_hz["structure"] * tick_s >= 1.0 - 1e-9:
+            return True
+        if now_s + 1e-9 < self._next_broadcast_s:
+            return False
+        period = 1.0 / a.rates_hz["structure"]
+        nxt = self._next_broadcast_s + period
+        self._next_broadcast_s = nxt if nxt > now_s else now_s + period
+        return True
 
     def tick(self, now_s: float, fleet: Any, gcs: Any, default_announce_s: float, codec: Any) -> float:
         """Measure, follow the radio's txbuf, tell the GCS once; the announcement period to use now.
@@ -91,7 +108,7 @@ class AirtimeReport:
         report = getattr(fleet, "radio_status", None)
         if report is not None and report is not self._radio_report:
             self._radio_report = report
-            self.flow = flow_control_step(self.flow, float(getattr(report, "txbuf", math.nan)))
+            self.flow = flow_control_step(self.flow, report_txbuf_pct(report))
         a = self.allocation
         if a is not None and a.cuts and not self.told_gcs and gcs is not None and gcs.sock.remote is not None:
             self.told_gcs = True

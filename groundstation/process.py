@@ -245,6 +245,8 @@ class GroundStation:
         return all(v.acked_version >= self.gs.shape_version for v in self.vessels.values())
 
     def _broadcast(self, now: float, mission: MissionState | None = None) -> None:
+        if not self.airtime.broadcast_due(now, self.loop.period_s):
+            return   # the airtime allocation cut the structure rate below the tick rate
         bc = StructureBroadcast(now, mission if mission is not None else self.gs.mission, self.gs.shape_version,
                                 frame_of(self.gs))
         p = self.codec.pack(self.codec.structure(bc))

@@ -23,7 +23,8 @@ from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, MODE_NAMES, Authority, a
                            operator_request, release, request, wanted_mode)
 from onboard.vehicle import VehicleLink
 from usv_common.clock import Clock
-from usv_common.airtime import Allocation, FlowControl, flow_control_step, neighbour_stale_s, slowed_rate_hz
+from usv_common.airtime import (Allocation, FlowControl, flow_control_step, neighbour_stale_s, report_txbuf_pct,
+                                slowed_rate_hz)
 from usv_common.mavlink.budget import AirtimeSettings, fleet_allocation
 from usv_common.mavlink.codec import FleetCodec
 from usv_common.mavlink.fleet_link import FleetSocket
@@ -99,6 +100,7 @@ class Onboard:
         self._airtime_n: int | None = None
         self._radio_report: object | None = None
         self._gcs_relay_on = gcs_rate_hz > 0
+        self.gcs_heartbeat_period_s = 0.0          # the autopilot's heartbeats relayed as they come (0), or this
         self._configured_stale_s = cfg.node.neighbour_stale_s
 
     # ------------------------------------------------------------ loop
@@ -256,10 +258,11 @@ class Onboard:
                 continue
             if addressed_here(m, self.codec.system_id, self.codec.component_id):
                 continue   # the autopilot's answer to this companion's own command, not the GCS's
-            if kind not in VEHICLE_TO_GCS_ALWAYS:
+            if kind not in VEHICLE_TO_GCS_ALWAYS or (kind == "HEARTBEAT" and self.gcs_heartbeat_period_s > 0):
                 if now < self._next_gcs.get(kind, -math.inf):
                     continue
-                period = self.gcs_period_s if kind in GCS_FAST else self.gcs_status_period_s
+                period = (self.gcs_heartbeat_period_s if kind == "HEARTBEAT" else
+                          self.gcs_period_s if kind in GCS_FAST else self.gcs_status_period_s)
                 if period == math.inf:
                     continue
                 # on a fixed schedule (no drift): the 20 Hz arrivals would stretch now + period by a tick
@@ -291,7 +294,7 @@ class Onboard:
         report = getattr(self.fleet, "radio_status", None)   # a SiK radio's latest RADIO_STATUS (serial links)
         if report is not None and report is not self._radio_report:
             self._radio_report = report
-            self.flow = flow_control_step(self.flow, float(getattr(report, "txbuf", math.nan)))
+            self.flow = flow_control_step(self.flow, report_txbuf_pct(report))
         r, d = alloc.rates_hz, self.airtime.rates
         slow = self.flow.slowdown_s
         state_hz = slowed_rate_hz(r["state"], d.state_floor_hz, slow)
@@ -300,6 +303,10 @@ class Onboard:
         status_hz = slowed_rate_hz(r["gcs_status"], d.gcs_status_floor_hz, slow)
         self.gcs_period_s = 1.0 / fast_hz if fast_hz > 0 else math.inf
         self.gcs_status_period_s = 1.0 / status_hz if status_hz > 0 else math.inf
+        hb_hz = slowed_rate_hz(r["gcs_heartbeat"], d.gcs_heartbeat_floor_hz, slow)
+        # the autopilot sends its heartbeat at d.gcs_heartbeat_hz: as it comes unless the allocation wants fewer
+        self.gcs_heartbeat_period_s = (0.0 if hb_hz >= d.gcs_heartbeat_hz else 1.0 / hb_hz if hb_hz > 0
+                                       else math.inf)
         # neighbours send as slowly as this (their floor, where a radio's txbuf may slow them): not stale before
         lowest = d.state_floor_hz if report is not None else r["state"]
         stale = neighbour_stale_s(self._configured_stale_s, lowest)

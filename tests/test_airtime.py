@@ -7,13 +7,15 @@ import pytest
 from numpy.testing import assert_allclose
 
 from tests import radio_model_standin as rm
-from usv_common.airtime import (ANNOUNCE_FLOOR_HZ, STATE_FLOOR_HZ, AirtimeMeter, DefaultRates, FlowControl, Stream,
+from usv_common.airtime import (ANNOUNCE_FLOOR_HZ, STATE_FLOOR_HZ, STRUCTURE_FLOOR_HZ, AirtimeMeter, DefaultRates, FlowControl, Stream,
                                 Tier, allocate, bytes_capacity, fleet_streams, flow_control_step, neighbour_stale_s,
                                 parse_capacity, slowed_rate_hz)
 from usv_common.errors import ConfigError
 from usv_common.mavlink.budget import packet_sizes
 
-KEPT = ("structure", "gs_heartbeat", "heartbeat", "gcs_heartbeat")
+KEPT = ("gs_heartbeat", "heartbeat")
+GCS = {"gcs_fast", "gcs_status"}
+ALL_CUT = {"structure", "state", "gcs_heartbeat", "gcs_fast", "gcs_status", "announce"}
 
 
 def plan(n: int, cap_b_s: float, signed: bool = True, target: float = 0.8, copies: int = 0):
@@ -31,10 +33,11 @@ def test_sizes_are_full_frames() -> None:
 @pytest.mark.parametrize("n, cap_b_s, verdict, cut", [
     (3, 1e6, "fits", set()),                                   # plenty: nothing cut
     (3, 5760, "fits", set()),
-    (12, 5760, "cut", {"announce", "gcs_fast", "gcs_status"}),  # the GCS relay and announcements go first
-    (24, 5760, "cut", {"announce", "gcs_fast", "gcs_status", "state"}),
-    (30, 5760, "overload", {"announce", "gcs_fast", "gcs_status", "state"}),
-    (12, 1000, "overload", {"announce", "gcs_fast", "gcs_status", "state"}),
+    (12, 5760, "cut", {"announce"} | GCS),                      # the GCS relay and announcements go first
+    (24, 5760, "cut", {"announce", "gcs_heartbeat", "state"} | GCS),
+    (30, 5760, "cut", {"announce", "gcs_heartbeat", "state"} | GCS),
+    (40, 5760, "overload", ALL_CUT),                           # the structure is cut last, to its floor
+    (12, 1000, "overload", ALL_CUT),
 ])
 def test_verdict_and_what_is_cut(n: int, cap_b_s: float, verdict: str, cut: set[str]) -> None:
     streams, a = plan(n, cap_b_s)
@@ -49,21 +52,23 @@ def test_verdict_and_what_is_cut(n: int, cap_b_s: float, verdict: str, cut: set[
     assert a.utilisation_default >= a.utilisation
 
 
-@pytest.mark.parametrize("n, cap_b_s", [(12, 5760), (24, 5760), (30, 5760), (12, 1000), (24, 20000), (6, 3000)])
+@pytest.mark.parametrize("n, cap_b_s", [(12, 5760), (24, 5760), (30, 5760), (40, 5760), (12, 1000), (24, 20000), (6, 3000)])
 def test_priority_order_and_floors(n: int, cap_b_s: float) -> None:
     streams, a = plan(n, cap_b_s)
     by = {s.name: s for s in streams}
     for s in streams:
         assert min(s.floor_hz, s.default_hz) <= a.rates_hz[s.name] <= s.default_hz
     # a tier is cut only once every lower-priority tier is at its floors
-    for hi in (Tier.STATE, Tier.GCS):
+    for hi in (Tier.STRUCTURE, Tier.STATE, Tier.GCS_HEARTBEAT, Tier.GCS):
         if any(a.rates_hz[s.name] < s.default_hz for s in streams if s.tier == hi):
             for s in streams:
                 if s.tier > hi:
                     assert a.rates_hz[s.name] == pytest.approx(min(s.floor_hz, s.default_hz)), s.name
     assert a.rates_hz["state"] >= STATE_FLOOR_HZ
     assert a.rates_hz["announce"] >= ANNOUNCE_FLOOR_HZ
-    assert by["structure"].default_hz == a.rates_hz["structure"]
+    assert a.rates_hz["structure"] >= STRUCTURE_FLOOR_HZ
+    if a.rates_hz["structure"] < by["structure"].default_hz:
+        assert a.rates_hz["state"] == STATE_FLOOR_HZ          # the structure only once the states are at the floor
 
 
 def test_a_tier_is_cut_only_as_far_as_needed() -> None:
@@ -130,7 +135,7 @@ def test_preset_capacity_uses_the_model_accounting() -> None:
     a = allocate(streams, cap)
     flows = [rm.Flow(f.sender, f.size_b, f.rate_hz) for s in streams for f in s.flows(a.rates_hz[s.name])]
     assert_allclose(a.utilisation, rm.predict_utilisation(rm.PRESETS["sik57"], flows))
-    assert_allclose(cap.air_time_s(100), rm.frame_air_time_s(rm.PRESETS["sik57"], 100))
+    assert_allclose(cap.air_time_s(100), rm.packet_air_time_s(rm.PRESETS["sik57"], 100))
 
 
 @pytest.mark.parametrize("configured, hz, want", [(1.0, 2.0, 1.0), (1.0, 1.0, 2.0), (1.0, 0.5, 4.0), (5.0, 0.5, 5.0),
@@ -176,7 +181,7 @@ def test_slowed_rate_bounded_by_floor(rate: float, floor: float, slowdown: float
 
 
 def test_meter_measures_per_window() -> None:
-    m = AirtimeMeter(bytes_capacity(1000).air_time_s, window_s=2.0)
+    m = AirtimeMeter(bytes_capacity(1000).utilisation, window_s=2.0)
     assert not m.update(0.0, 5, 500, 0, 0)                 # the totals before the first window do not count
     assert not m.update(1.0, 10, 1000, 10, 500) and math.isnan(m.utilisation)
     assert m.update(2.0, 15, 1500, 20, 1000)
@@ -185,12 +190,15 @@ def test_meter_measures_per_window() -> None:
     assert m.update(4.0, 15, 1500, 20, 1000) and m.utilisation == 0.0 and m.peak_utilisation == pytest.approx(1.0)
 
 
-def test_meter_per_packet_cost_and_no_capacity() -> None:
+def test_meter_uses_the_capacity_accounting_and_needs_none() -> None:
     cap = parse_capacity("sik57", presets=rm)
-    m = AirtimeMeter(cap.air_time_s, window_s=1.0)
+    m = AirtimeMeter(cap.utilisation, window_s=1.0)
     m.update(0.0, 0, 0, 0, 0)
-    m.update(1.0, 10, 1000, 0, 0)
-    assert m.utilisation == pytest.approx(10 * rm.frame_air_time_s(rm.PRESETS["sik57"], 100))
+    m.update(1.0, 10, 1000, 5, 250)
+    p = rm.PRESETS["sik57"]
+    want = 10 * rm.packet_air_time_s(p, 100) + 5 * rm.packet_air_time_s(p, 50) + 2 * 5 * p.turnaround_s
+    assert m.utilisation == pytest.approx(want)
+    assert cap.air_time_s(600) == pytest.approx(rm.packet_air_time_s(p, 600))   # longer than one frame
     bare = AirtimeMeter(None, window_s=1.0)
     bare.update(0.0, 0, 0, 0, 0)
     assert bare.update(1.0, 3, 300, 0, 0) and math.isnan(bare.utilisation) and bare.sent_b_s == 300.0
@@ -217,3 +225,16 @@ def test_link_budget_benchmark_rows_hold_to_the_plan(tmp_path) -> None:
     assert bench.main(["--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert len(doc["rows"]) == len(rows) and doc["radio_model"]
+
+
+def test_with_the_real_radio_model() -> None:
+    """Once usv_common.radio_model (the emulator's accounting) is in the tree: presets resolve through it."""
+    real = pytest.importorskip("usv_common.radio_model")
+    for name in real.PRESETS:
+        cap = parse_capacity(name)
+        assert cap is not None and cap.label == name
+        streams = fleet_streams(packet_sizes(24, True), 24)
+        a = allocate(streams, cap)
+        flows = [real.Flow(f.sender, f.size_b, f.rate_hz) for s in streams for f in s.flows(a.rates_hz[s.name])]
+        assert a.utilisation == pytest.approx(real.predict_utilisation(real.PRESETS[name], flows))
+        assert cap.air_time_s(300) == pytest.approx(real.packet_air_time_s(real.PRESETS[name], 300))

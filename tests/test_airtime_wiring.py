@@ -125,6 +125,8 @@ def test_ground_station_and_onboard_share_the_allocation_and_report_it(tmp_path:
         assert ob.cfg.node.neighbour_stale_s == pytest.approx(neighbour_stale_s(1.0, state_hz))
         assert ob.cfg.node.neighbour_stale_s > 1.0 / state_hz
         assert "airtime cut" in ob.status_line()
+        if a.rates_hz["gcs_heartbeat"] == 0.0:                 # the GCS relay cut off, its heartbeat too
+            assert ob.gcs_period_s == ob.gcs_status_period_s == ob.gcs_heartbeat_period_s == float("inf")
         # the ground station measured what went over its link and says what was cut
         line = gs.status_line(t)
         assert "airtime: sent" in line and "% of 2000 B/s" in line and "airtime cut: state 2 -> " in line
@@ -237,7 +239,7 @@ def test_onboard_slows_down_on_a_full_radio_buffer_and_back_within_its_floors() 
         assert ob.state_period_s == pytest.approx(0.5) and ob.cfg.node.neighbour_stale_s == pytest.approx(1.0)
         periods = []
         for k in range(60):                                   # the radio's buffer nearly full
-            fleet.radio_status = SimpleNamespace(txbuf=10, rx_s=float(k))  # type: ignore[attr-defined]
+            fleet.radio_status = SimpleNamespace(txbuf_pct=10, rx_s=float(k))  # type: ignore[attr-defined]
             ob._apply_airtime(float(k))
             periods.append(ob.state_period_s)
         assert periods[0] > 0.5 and all(b >= a for a, b in zip(periods, periods[1:]))
@@ -249,11 +251,63 @@ def test_onboard_slows_down_on_a_full_radio_buffer_and_back_within_its_floors() 
         assert ob.flow.reports == 60 and fleet.radio_status is same  # type: ignore[attr-defined]
         n_up = 0
         while ob.state_period_s > 0.5 + 1e-9 and n_up < 1000:   # the buffer empties: back, slowly
-            fleet.radio_status = SimpleNamespace(txbuf=100)  # type: ignore[attr-defined]
+            fleet.radio_status = SimpleNamespace(txbuf_pct=100)  # type: ignore[attr-defined]
             ob._apply_airtime(100.0 + n_up)
             n_up += 1
         assert ob.state_period_s == pytest.approx(0.5) and n_up > 30
     finally:
         fleet.close()
+        link.close()
+        autopilot.close()
+
+
+def test_structure_broadcast_keeps_its_allocated_rate_on_a_faster_tick() -> None:
+    """A structure rate cut below the 10 Hz tick: broadcasts on a fixed schedule, the allocated rate on average."""
+    sc = _scenario()
+    fleet = FleetSocket("udpin:127.0.0.1:0")
+    try:
+        rep = AirtimeReport.of(sc, fleet, 12, "2000")         # 12 vessels on 2000 B/s: the structure is cut
+        none = AirtimeReport.of(sc, fleet, 3, None)
+    finally:
+        fleet.close()
+    assert rep.allocation is not None
+    hz = rep.allocation.rates_hz["structure"]
+    assert 5.0 <= hz < 10.0
+    sent = sum(rep.broadcast_due(0.1 * k, 0.1) for k in range(1000))   # 100 s of ticks
+    assert sent / 100.0 == pytest.approx(hz, rel=0.02)
+    assert all(none.broadcast_due(0.1 * k, 0.1) for k in range(20))    # no capacity: every tick
+
+
+def test_onboard_relays_fewer_autopilot_heartbeats_when_the_allocation_says_so() -> None:
+    from onboard.node import NodeConfig
+    from onboard.process import Onboard
+    from onboard.vehicle import VehicleLink
+
+    autopilot = _udp()
+    link = VehicleLink(f"udpout:127.0.0.1:{autopilot.getsockname()[1]}", 1)
+    gs_end = _udp()
+    fleet = FleetSocket(f"udpout:127.0.0.1:{gs_end.getsockname()[1]}")
+    try:
+        ob = Onboard(NodeConfig(0), link, fleet, ManualClock())
+        link.view.sysid, link.view.compid = 1, 1
+        mod = dialect.load()
+        ap = mod.MAVLink(None, srcSystem=1, srcComponent=1)
+
+        def heartbeats(t0: float, n: int) -> int:
+            before = fleet.counters.tx_datagrams
+            for k in range(n):                               # the autopilot's 1 Hz heartbeat
+                hb = mod.MAVLink_heartbeat_message(11, 3, 129, 15, 4, 3)
+                hb.pack(ap)
+                ob._relay_to_gcs(t0 + k, [hb])
+            return fleet.counters.tx_datagrams - before
+
+        assert heartbeats(0.0, 10) == 10                     # today: every one
+        ob.gcs_heartbeat_period_s = 5.0
+        assert heartbeats(100.0, 20) == 4                    # one in five seconds
+        ob.gcs_heartbeat_period_s = float("inf")
+        assert heartbeats(200.0, 10) == 0                    # cut off
+    finally:
+        fleet.close()
+        gs_end.close()
         link.close()
         autopilot.close()

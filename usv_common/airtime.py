@@ -5,12 +5,17 @@ same allocation from the same inputs (capacity, fleet size, signing, packet
 sizes, default rates), so no rate has to be negotiated on the air.
 
 Priority order, highest first (cut last-priority first, each down to its floor):
-  0. KEPT     the USV_STRUCTURE broadcast and the HEARTBEATs (the vessels hold when
-              the broadcast is older than node.broadcast_timeout_s; the ground station
-              judges a vessel lost from what it hears): never cut.
-  1. STATE    USV_STATE (neighbours' leaders and hulls: the keep-clear terms).
-  2. GCS      the onboard's relay of its autopilot for a ground control station.
-  3. ANNOUNCE origin + shape repeats until acknowledged (with the vessels' acks).
+  0. KEPT      the HEARTBEATs of the ground station and of each vessel (the ground
+               station judges a vessel lost from what it hears): never cut.
+  1. STRUCTURE the USV_STRUCTURE broadcast (the vessels hold when it is older than
+               node.broadcast_timeout_s, 1 s): cut only once the states are at their
+               floor, and only to STRUCTURE_FLOOR_HZ (5 broadcasts per timeout; the
+               vessels extrapolate the frame by its age between broadcasts).
+  2. STATE     USV_STATE (neighbours' leaders and hulls: the keep-clear terms).
+  3. GCS_HEARTBEAT  the autopilot's heartbeat, relayed for a ground control station
+               (what a GCS shows the vehicle alive by).
+  4. GCS       the rest of that relay: position/attitude and status.
+  5. ANNOUNCE  origin + shape repeats until acknowledged (with the vessels' acks).
 If even every rate at its floor does not fit, the verdict is OVERLOAD: the rates
 stay at their floors (never below), and the operator is told.
 
@@ -38,9 +43,11 @@ from typing import Any, Callable, Mapping, Sequence
 from usv_common.errors import ConfigError
 
 DEFAULT_TARGET = 0.8          # fraction of the air the allocation plans for (headroom for bursts, retries)
+STRUCTURE_FLOOR_HZ = 5.0      # USV_STRUCTURE: 5 per node.broadcast_timeout_s (1 s), so a lost one or two never hold
 STATE_FLOOR_HZ = 0.5          # USV_STATE never slower: a stale neighbour after at most STALE_PERIODS / 0.5 s
-# the GCS relay's position/attitude and status may go entirely (the fleet's own safety does not use them;
-# the operator keeps usv-gs status, and the relay keeps the autopilot's HEARTBEAT, STATUSTEXT and answers)
+# the GCS relay may go entirely (the fleet's own safety does not use it; the operator keeps usv-gs
+# status, and the relay keeps the autopilot's STATUSTEXT and its answers to a GCS's requests)
+GCS_HEARTBEAT_FLOOR_HZ = 0.0
 GCS_FAST_FLOOR_HZ = 0.0
 GCS_STATUS_FLOOR_HZ = 0.0
 ANNOUNCE_FLOOR_HZ = 0.2       # origin + shape repeat every 5 s until acknowledged
@@ -53,9 +60,11 @@ class Tier(IntEnum):
     """Priority of a stream: a lower tier is kept longer."""
 
     KEPT = 0
-    STATE = 1
-    GCS = 2
-    ANNOUNCE = 3
+    STRUCTURE = 1
+    STATE = 2
+    GCS_HEARTBEAT = 3
+    GCS = 4
+    ANNOUNCE = 5
 
 
 @dataclass(frozen=True)
@@ -87,7 +96,7 @@ class LinkCapacity:
 
     label: str                                           # "5760 B/s" or a preset name
     utilisation: Callable[[Sequence[Flow]], float]
-    air_time_s: Callable[[int], float]                   # air time of one packet of n bytes
+    air_time_s: Callable[[int], float]                   # air time of one packet of n bytes (all its frames)
 
 
 def bytes_capacity(bytes_per_s: float) -> LinkCapacity:
@@ -135,10 +144,10 @@ def parse_capacity(text: str | float | int | None, source: str = "<link capacity
 def preset_capacity(presets: Any, name: str) -> LinkCapacity:
     """A radio preset's capacity, by the emulator's own accounting (radio_model.predict_utilisation)."""
     preset = presets.PRESETS[name]
-    rm_flow, predict, frame = presets.Flow, presets.predict_utilisation, presets.frame_air_time_s
+    rm_flow, predict, packet = presets.Flow, presets.predict_utilisation, presets.packet_air_time_s
     return LinkCapacity(name,
                         lambda flows: float(predict(preset, [rm_flow(f.sender, f.size_b, f.rate_hz) for f in flows])),
-                        lambda n: float(frame(preset, n)))
+                        lambda n: float(packet(preset, n)))
 
 
 @dataclass(frozen=True)
@@ -263,7 +272,9 @@ class DefaultRates:
     gcs_fast_hz: float = 2.0
     gcs_status_hz: float = 0.5
     announce_hz: float = 2.0
+    structure_floor_hz: float = STRUCTURE_FLOOR_HZ
     state_floor_hz: float = STATE_FLOOR_HZ
+    gcs_heartbeat_floor_hz: float = GCS_HEARTBEAT_FLOOR_HZ
     gcs_fast_floor_hz: float = GCS_FAST_FLOOR_HZ
     gcs_status_floor_hz: float = GCS_STATUS_FLOOR_HZ
     announce_floor_hz: float = ANNOUNCE_FLOOR_HZ
@@ -291,13 +302,13 @@ def fleet_streams(sizes: PacketSizes, vessels: int, rates: DefaultRates = Defaul
                 + tuple((v, sizes.shape_ack) for v in vs for _ in range(sizes.shape_chunks)))
     r = rates
     return [
-        Stream("structure", Tier.KEPT, ((GS, sizes.structure),), r.structure_hz, r.structure_hz),
+        Stream("structure", Tier.STRUCTURE, ((GS, sizes.structure),), r.structure_hz, r.structure_floor_hz),
         Stream("gs_heartbeat", Tier.KEPT, ((GS, sizes.heartbeat),), r.heartbeat_hz, r.heartbeat_hz),
         Stream("heartbeat", Tier.KEPT, tuple((v, sizes.heartbeat) for v in vs), r.heartbeat_hz, r.heartbeat_hz),
         Stream("state", Tier.STATE, state, r.state_hz, r.state_floor_hz),
-        # the autopilot's heartbeat is what a GCS shows the vehicle alive by: relayed always, not cut
-        Stream("gcs_heartbeat", Tier.GCS, tuple((v, sizes.gcs_heartbeat) for v in vs),
-               r.gcs_heartbeat_hz if r.gcs_fast_hz > 0 else 0.0, r.gcs_heartbeat_hz if r.gcs_fast_hz > 0 else 0.0),
+        # the autopilot's heartbeat (what a GCS shows the vehicle alive by): relayed whenever the relay is on
+        Stream("gcs_heartbeat", Tier.GCS_HEARTBEAT, tuple((v, sizes.gcs_heartbeat) for v in vs),
+               r.gcs_heartbeat_hz if r.gcs_fast_hz > 0 else 0.0, r.gcs_heartbeat_floor_hz),
         Stream("gcs_fast", Tier.GCS, tuple((v, b) for v in vs for b in sizes.gcs_fast), r.gcs_fast_hz,
                r.gcs_fast_floor_hz),
         Stream("gcs_status", Tier.GCS, tuple((v, b) for v in vs for b in sizes.gcs_status),
@@ -345,6 +356,15 @@ def flow_control_step(fc: FlowControl, txbuf_pct: float) -> FlowControl:
     return FlowControl(round(s, 6), fc.reports + 1)
 
 
+def report_txbuf_pct(report: Any) -> float:
+    """The free transmit buffer (%) of a radio's status report (transports.RadioStatus.txbuf_pct); NaN if none."""
+    v = getattr(report, "txbuf_pct", getattr(report, "txbuf", math.nan))
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def slowed_rate_hz(rate_hz: float, floor_hz: float, slowdown_s: float) -> float:
     """A stream's rate with the flow-control slowdown added to its period, never below its floor."""
     if rate_hz <= 0.0 or slowdown_s <= 0.0:
@@ -358,13 +378,14 @@ def slowed_rate_hz(rate_hz: float, floor_hz: float, slowdown_s: float) -> float:
 class AirtimeMeter:
     """A process's measured use of the air, from its link's running totals of packets and bytes.
 
-    Each window: bytes per second sent and heard, and the utilisation = air time of what was sent
-    and heard per second (each packet costed at the window's mean size for the capacity; NaN
-    without a capacity).  On a shared medium a process hears every other sender's packets, so
-    sent + heard is the whole channel; on point-to-point links it is this process's share.
+    Each window: bytes per second sent and heard, and the utilisation of what was sent and heard
+    by the capacity's own accounting (NaN without a capacity), each side's packets at the window's
+    mean size; the heard packets are counted as one sender's, so the turnarounds between two other
+    senders are not seen.  On a shared medium a process hears every other sender, so this is the
+    whole channel; on point-to-point links it is this process's share.
     """
 
-    air_time_s: Callable[[int], float] | None
+    utilisation_of: Callable[[Sequence[Flow]], float] | None
     window_s: float = 5.0
     _t0: float = -math.inf
     _last: tuple[int, int, int, int] = (0, 0, 0, 0)
@@ -385,9 +406,10 @@ class AirtimeMeter:
             return False
         tp, tb, rp, rb = (max(0, a - b) for a, b in zip(totals, self._last))
         self.sent_b_s, self.heard_b_s = tb / dt, rb / dt
-        if self.air_time_s is not None:
-            air = sum(n * self.air_time_s(round(b / n)) for n, b in ((tp, tb), (rp, rb)) if n > 0)
-            self.utilisation = air / dt
+        if self.utilisation_of is not None:
+            flows = [Flow(who, max(1, round(b / n)), n / dt) for who, n, b in (("self", tp, tb), ("heard", rp, rb))
+                     if n > 0 and b > 0]
+            self.utilisation = self.utilisation_of(flows)
             self.peak_utilisation = max(self.peak_utilisation, self.utilisation)
         self.windows += 1
         self._t0, self._last = now_s, totals
