@@ -18,8 +18,8 @@ GCS = {"gcs_fast", "gcs_status"}
 ALL_CUT = {"structure", "state", "gcs_heartbeat", "gcs_fast", "gcs_status", "announce"}
 
 
-def plan(n: int, cap_b_s: float, signed: bool = True, target: float = 0.8, copies: int = 0):
-    streams = fleet_streams(packet_sizes(n, signed), n, DefaultRates(), state_copies=copies)
+def plan(n: int, cap_b_s: float, signed: bool = True, target: float = 0.8, copies: int = 0, gs_copies: int = 1):
+    streams = fleet_streams(packet_sizes(n, signed), n, DefaultRates(), state_copies=copies, gs_copies=gs_copies)
     return streams, allocate(streams, bytes_capacity(cap_b_s), target)
 
 
@@ -89,6 +89,8 @@ def test_forwarding_costs_more_than_a_shared_medium() -> None:
     _, forwarded = plan(12, 8000, copies=11)
     assert forwarded.utilisation_default > shared.utilisation_default
     assert forwarded.rates_hz["state"] <= shared.rates_hz["state"]
+    _, unicast = plan(12, 8000, copies=11, gs_copies=12)       # and the ground station's packets once per vessel
+    assert unicast.utilisation_default > forwarded.utilisation_default
 
 
 def test_deterministic() -> None:

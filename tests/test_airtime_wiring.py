@@ -27,7 +27,7 @@ from usv_common.mavlink.fleet_link import FleetSocket
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 KEY = bytes(range(32))
-CAPACITY = "2000"      # B/s: three unsigned vessels on point-to-point links fit only with their states cut
+CAPACITY = "4000"      # B/s: three unsigned vessels on point-to-point links fit only with their states cut
 
 
 class ManualClock:
@@ -129,7 +129,7 @@ def test_ground_station_and_onboard_share_the_allocation_and_report_it(tmp_path:
             assert ob.gcs_period_s == ob.gcs_status_period_s == ob.gcs_heartbeat_period_s == float("inf")
         # the ground station measured what went over its link and says what was cut
         line = gs.status_line(t)
-        assert "airtime: sent" in line and "% of 2000 B/s" in line and "airtime cut: state 2 -> " in line
+        assert "airtime: sent" in line and "% of 4000 B/s" in line and "airtime cut: state 2 -> " in line
         assert gs.airtime.meter.windows >= 5 and gs.airtime.meter.heard_b_s > 0 and gs.airtime.meter.sent_b_s > 0
 
         # `usv-gs status`: the operator's client asks on the control port while the ground station runs
@@ -155,7 +155,7 @@ def test_ground_station_and_onboard_share_the_allocation_and_report_it(tmp_path:
     r = replies["r"]
     assert "airtime" in r.text and "(CUT)" in r.text
     doc_rx = r.status["airtime"]
-    assert doc_rx["capacity"] == "2000 B/s" and doc_rx["verdict"] == "cut"
+    assert doc_rx["capacity"] == "4000 B/s" and doc_rx["verdict"] == "cut"
     assert doc_rx["cut"]["state"][1] == pytest.approx(a.rates_hz["state"])
     assert 0.0 < doc_rx["measured"] < 2.0 and doc_rx["sent_b_s"] > 0
     text = "\n".join(airtime_lines(doc_rx))

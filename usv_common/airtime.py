@@ -288,22 +288,25 @@ def vessel_sender(v: int) -> str:
 
 
 def fleet_streams(sizes: PacketSizes, vessels: int, rates: DefaultRates = DefaultRates(),
-                  state_copies: int = 0) -> list[Stream]:
+                  state_copies: int = 0, gs_copies: int = 1) -> list[Stream]:
     """The fleet link's streams for `vessels` vessels.
 
     state_copies: how many times the ground station re-sends each state (0 on a shared medium where
     vessels hear each other; vessels - 1 where it forwards over point-to-point links).
+    gs_copies: how many times each of the ground station's own packets goes out (1 on a shared
+    medium; one per vessel on point-to-point links).
     """
     if vessels < 1:
         raise ValueError(f"a fleet has at least one vessel, got {vessels}")
     vs = [vessel_sender(v) for v in range(vessels)]
+    k = max(1, gs_copies)
     state = tuple((v, sizes.state) for v in vs) + ((GS, sizes.state),) * (vessels * max(0, state_copies))
-    announce = (((GS, sizes.origin),) + ((GS, sizes.shape),) * sizes.shape_chunks
+    announce = (((GS, sizes.origin),) * k + ((GS, sizes.shape),) * (sizes.shape_chunks * k)
                 + tuple((v, sizes.shape_ack) for v in vs for _ in range(sizes.shape_chunks)))
     r = rates
     return [
-        Stream("structure", Tier.STRUCTURE, ((GS, sizes.structure),), r.structure_hz, r.structure_floor_hz),
-        Stream("gs_heartbeat", Tier.KEPT, ((GS, sizes.heartbeat),), r.heartbeat_hz, r.heartbeat_hz),
+        Stream("structure", Tier.STRUCTURE, ((GS, sizes.structure),) * k, r.structure_hz, r.structure_floor_hz),
+        Stream("gs_heartbeat", Tier.KEPT, ((GS, sizes.heartbeat),) * k, r.heartbeat_hz, r.heartbeat_hz),
         Stream("heartbeat", Tier.KEPT, tuple((v, sizes.heartbeat) for v in vs), r.heartbeat_hz, r.heartbeat_hz),
         Stream("state", Tier.STATE, state, r.state_hz, r.state_floor_hz),
         # the autopilot's heartbeat (what a GCS shows the vehicle alive by): relayed whenever the relay is on

@@ -55,11 +55,12 @@ class AirtimeSettings:
 def fleet_allocation(settings: AirtimeSettings, vessels: int, signed: bool, shared: bool) -> Allocation:
     """The allocation for this fleet: the same in every process given the same settings.
 
-    shared: vessels hear each other on the medium (each state once on the air); otherwise the
-    ground station forwards each state to the other vessels-1 (point-to-point links).
+    shared: vessels hear each other on the medium (each packet once on the air); otherwise
+    (point-to-point links) the ground station sends its packets to each vessel and forwards each
+    state to the other vessels - 1.
     """
     streams = fleet_streams(packet_sizes(vessels, signed), vessels, settings.rates,
-                            state_copies=0 if shared else vessels - 1)
+                            state_copies=0 if shared else vessels - 1, gs_copies=1 if shared else vessels)
     return allocate(streams, settings.capacity, settings.target)
 
 
