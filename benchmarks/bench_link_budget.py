@@ -185,11 +185,12 @@ def print_preset_table(rows: list[dict[str, Any]], source: str) -> None:
     print("airtime table (signed; shared medium, each packet once; rates = usv_common.airtime allocation at "
           "params.link defaults; util = predicted air utilisation 0-1 from real encoded sizes; planned = the "
           "allocation's own figure from full-frame sizes)")
-    print(f"  {'preset':>7} {'N':>3} {'fits':>8} {'structure':>9} {'state':>6} {'gcs_fast':>8} {'gcs_status':>10} "
+    print(f"  {'preset':>7} {'N':>3} {'fits':>8} {'structure':>9} {'state':>6} {'gcs_hb':>6} {'gcs_fast':>8} {'gcs_status':>10} "
           f"{'announce':>8} {'util_running':>12} {'util_announcing':>15} {'planned':>7} {'at_defaults':>11}")
     for r in rows:
         h = r["rates_hz"]
         print(f"  {r['preset']:>7} {r['vessels']:>3} {r['verdict']:>8} {h['structure']:>9g} {h['state']:>6.3g} "
+              f"{h['gcs_heartbeat']:>6.3g} "
               f"{h['gcs_fast']:>8.3g} {h['gcs_status']:>10.3g} {h['announce']:>8.3g} "
               f"{r['predicted_utilisation_running']:>12.3f} {r['predicted_utilisation_announcing']:>15.3f} "
               f"{r['planned_utilisation']:>7.3f} {r['default_utilisation']:>11.3f}")
