@@ -15,4 +15,6 @@ params:
   # the vessel's real limits: commands never exceed these
   vessel: {max_speed_m_s: 2.0, max_yaw_rate_rad_s: 0.5, max_accel_m_s2: 0.5, max_decel_m_s2: 1.0, hull_radius_m: 0.6}
   node: {rate_hz: 20.0, broadcast_timeout_s: 1.0, fix_timeout_s: 1.0}
-  link: {state_rate_hz: 2.0, telemetry_rate_hz: 20.0, gcs_rate_hz: 1.0}
+  # capacity: the fleet radio's, the same on every vessel and the ground station (README: Airtime):
+  # none (these rates as they are), bytes per second ('5760', quoted) or a preset (sik57, sik250, mesh)
+  link: {state_rate_hz: 2.0, telemetry_rate_hz: 20.0, gcs_rate_hz: 1.0, capacity: none}
