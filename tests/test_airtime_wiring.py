@@ -311,3 +311,26 @@ def test_onboard_relays_fewer_autopilot_heartbeats_when_the_allocation_says_so()
         gs_end.close()
         link.close()
         autopilot.close()
+
+
+@pytest.mark.parametrize("as_json", [False, True])
+def test_usv_gs_status_prints_the_airtime(monkeypatch: Any, capsys: Any, as_json: bool) -> None:
+    import argparse
+    import json
+
+    from groundstation import cli
+
+    doc = {"capacity": "sik57", "sent_b_s": 812.0, "heard_b_s": 3050.5, "measured": 0.71, "peak": 0.75,
+           "target": 0.8, "verdict": "cut", "planned": 0.8, "planned_default": 2.37, "slowdown_s": 0.0,
+           "rates_hz": {"state": 1.78}, "cut": {"state": [2.0, 1.78], "gcs_fast": [2.0, 0.0]}}
+    reply = ctl.Reply(True, "running, mission running, airtime 71 % of sik57 (CUT)",
+                      {"vessels": {}, "links": {}, "mission": {}, "airtime": doc})
+    monkeypatch.setattr(cli, "_ask", lambda args, cmd: ({"name": "gs"}, reply))
+    args = argparse.Namespace(json=as_json, watch=None, gs=None, command="status", timeout=3.0)
+    assert cli.cmd_status(args) == 0
+    out = capsys.readouterr().out
+    if as_json:
+        assert json.loads(out)["airtime"] == doc
+    else:
+        assert "airtime: sent 812 B/s, heard 3050 B/s, measured 71 % of sik57 (planned 80 %, target 80 %, cut)" in out
+        assert "airtime cut: state 2 -> 1.78 Hz, gcs_fast 2 -> 0 Hz" in out
