@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 MAV_SEVERITY_WARNING = 4
 STATUSTEXT_CHARS = 50          # STATUSTEXT.text
 MAX_CHUNKS = 40                # bounds the status document (it is a few hundred bytes)
+OVER_PLAN_FACTOR = 1.25        # measured use this much above the plan (and the target) ...
+OVER_PLAN_WINDOWS = 3          # ... for this many windows in a row: someone does not follow the allocation
 
 
 def airtime_text_id(seq: int) -> int:
@@ -49,6 +51,8 @@ class AirtimeReport:
     told_gcs: bool = False
     _radio_report: object | None = None
     _next_broadcast_s: float = -math.inf
+    over_plan_windows: int = 0
+    warned_over_plan: bool = False
 
     @classmethod
     def of(cls, sc: Any, fleet: Any, vessels: int, link_capacity: str | None = None) -> "AirtimeReport":
@@ -104,7 +108,8 @@ class AirtimeReport:
         codec: the ground station's FleetCodec (its dialect and ids speak the warning to the GCS).
         """
         c = fleet.counters
-        self.meter.update(now_s, c.tx_datagrams, c.tx_bytes, c.rx_datagrams, c.rx_bytes)
+        if self.meter.update(now_s, c.tx_datagrams, c.tx_bytes, c.rx_datagrams, c.rx_bytes):
+            self._check_plan()
         report = getattr(fleet, "radio_status", None)
         if report is not None and report is not self._radio_report:
             self._radio_report = report
@@ -121,6 +126,18 @@ class AirtimeReport:
                 gcs.forward_subset(msg)
         return self.announce_period_s(default_announce_s)
 
+    def _check_plan(self) -> None:
+        """Measured use well above the plan for a while: a vessel without the same capacity declared?"""
+        a, u = self.allocation, self.meter.utilisation
+        if a is None or not math.isfinite(u):
+            return
+        over = u > OVER_PLAN_FACTOR * max(a.utilisation, a.target)
+        self.over_plan_windows = self.over_plan_windows + 1 if over else 0
+        if self.over_plan_windows >= OVER_PLAN_WINDOWS and not self.warned_over_plan:
+            self.warned_over_plan = True
+            log.warning("airtime: measured %.0f %% of %s, the allocation planned %.0f %%: does every vessel declare "
+                        "the same params.link.capacity?", 100 * u, a.capacity, 100 * a.utilisation)
+
     # ------------------------------------------------------------ reports
     def doc(self) -> dict[str, Any]:
         """The airtime status as a JSON-able document."""
@@ -132,7 +149,8 @@ class AirtimeReport:
             out.update({"target": a.target, "verdict": a.verdict, "planned": _num(a.utilisation),
                         "planned_default": _num(a.utilisation_default), "slowdown_s": self.flow.slowdown_s,
                         "rates_hz": {k: _num(v) for k, v in a.rates_hz.items()},
-                        "cut": {c.name: [c.default_hz, c.used_hz] for c in a.cuts}})
+                        "cut": {c.name: [c.default_hz, c.used_hz] for c in a.cuts},
+                        "over_plan": self.over_plan_windows >= OVER_PLAN_WINDOWS})
         return out
 
     def brief(self) -> str:
@@ -156,6 +174,8 @@ class AirtimeReport:
         lines = [line]
         if a is not None and a.cuts:
             lines.append(f"  airtime {'OVERLOAD' if not a.fits else 'cut'}: {a.cut_text()}")
+        if self.over_plan_windows >= OVER_PLAN_WINDOWS:
+            lines.append("  airtime ABOVE PLAN: does every vessel declare the same params.link.capacity?")
         return lines
 
     @staticmethod

@@ -678,6 +678,8 @@ def airtime_lines(doc: dict[str, Any] | None) -> list[str]:
     if cut:
         out.append(("airtime OVERLOAD, at the floors: " if doc.get("verdict") == "overload" else "airtime cut: ")
                    + ", ".join(f"{k} {v[0]:g} -> {v[1]:g} Hz" for k, v in cut.items()))
+    if doc.get("over_plan"):
+        out.append("airtime ABOVE PLAN: does every vessel declare the same params.link.capacity?")
     return out
 
 

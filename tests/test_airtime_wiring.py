@@ -334,3 +334,30 @@ def test_usv_gs_status_prints_the_airtime(monkeypatch: Any, capsys: Any, as_json
     else:
         assert "airtime: sent 812 B/s, heard 3050 B/s, measured 71 % of sik57 (planned 80 %, target 80 %, cut)" in out
         assert "airtime cut: state 2 -> 1.78 Hz, gcs_fast 2 -> 0 Hz" in out
+
+
+def test_use_well_above_the_plan_is_reported(caplog: Any) -> None:
+    """A vessel without the capacity declared sends at today's rates: the ground station sees it and says so."""
+    from types import SimpleNamespace
+
+    sc = _scenario()
+    fleet = FleetSocket("udpin:127.0.0.1:0")
+    try:
+        rep = AirtimeReport.of(sc, fleet, 3, CAPACITY)
+    finally:
+        fleet.close()
+    assert rep.allocation is not None
+    cap_b_s = float(CAPACITY)
+    counters = SimpleNamespace(tx_datagrams=0, tx_bytes=0, rx_datagrams=0, rx_bytes=0)
+    link = SimpleNamespace(counters=counters)
+    for k in range(8):                                  # 5 s windows at 0.75 of the capacity: as planned
+        counters.tx_datagrams, counters.tx_bytes = 100 * k, int(0.75 * cap_b_s * 5 * k)
+        rep.tick(5.0 * k, link, None, 0.5, None)
+    assert rep.over_plan_windows == 0 and not rep.warned_over_plan
+    for k in range(8, 16):                              # then 1.5 x the capacity
+        counters.tx_datagrams = 800 + 100 * (k - 8)
+        counters.tx_bytes = int(0.75 * cap_b_s * 40 + 1.5 * cap_b_s * 5 * (k - 7))
+        rep.tick(5.0 * k, link, None, 0.5, None)
+    assert rep.warned_over_plan and rep.doc()["over_plan"]
+    assert "ABOVE PLAN" in "\n".join(rep.status_lines()) and "ABOVE PLAN" in "\n".join(airtime_lines(rep.doc()))
+    assert sum("does every vessel declare" in r.getMessage() for r in caplog.records) == 1
