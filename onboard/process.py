@@ -307,8 +307,9 @@ class Onboard:
         # the autopilot sends its heartbeat at d.gcs_heartbeat_hz: as it comes unless the allocation wants fewer
         self.gcs_heartbeat_period_s = (0.0 if hb_hz >= d.gcs_heartbeat_hz else 1.0 / hb_hz if hb_hz > 0
                                        else math.inf)
-        # neighbours send as slowly as this (their floor, where a radio's txbuf may slow them): not stale before
-        lowest = d.state_floor_hz if report is not None else r["state"]
+        # neighbours send as slowly as this: not stale before.  On a link whose radio reports its txbuf
+        # (serial SiK) any vessel may be slowed to the floor, so every vessel there counts the floor
+        lowest = d.state_floor_hz if hasattr(self.fleet, "radio_status") else r["state"]
         stale = neighbour_stale_s(self._configured_stale_s, lowest)
         if stale != self.cfg.node.neighbour_stale_s:
             log.info("vessel %d: neighbours stale after %.1f s (states at %.2f Hz or more)", self.cfg.vessel, stale,
