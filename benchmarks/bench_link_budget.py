@@ -1,6 +1,6 @@
 """Link budget of the fleet: the airtime allocation per radio preset, then the 57,600 baud analysis.
 
-Run: .venv/bin/python benchmarks/bench_link_budget.py [--json FILE]
+Run: .venv/bin/python benchmarks/bench_link_budget.py [--json FILE] [--vessels 12,24,30]
 
 First table (the airtime allocation, usv_common.airtime): per radio preset
 (sik57, sik250, mesh) and fleet size (12, 24, 30 signed vessels), the rates
@@ -152,7 +152,7 @@ def real_packet_sizes(n: int, signed: bool) -> PacketSizes:
                        gcs_status=tuple(round(x) for x in s["relay_status_each"]))
 
 
-def preset_rows(signed: bool = True) -> list[dict[str, Any]]:
+def preset_rows(signed: bool = True, fleet_sizes: tuple[int, ...] = PRESET_SIZES) -> list[dict[str, Any]]:
     """One row per preset and fleet size: the allocation's verdict and rates, and the predicted utilisation."""
     rm, _ = radio_model()
     link = LinkParams()
@@ -161,7 +161,7 @@ def preset_rows(signed: bool = True) -> list[dict[str, Any]]:
         if name not in rm.PRESETS:
             continue
         settings = AirtimeSettings(preset_capacity(rm, name), default_rates(link), link.airtime_target)
-        for n in PRESET_SIZES:
+        for n in fleet_sizes:
             a = fleet_allocation(settings, n, signed, shared=True)
             streams = fleet_streams(real_packet_sizes(n, signed), n, settings.rates, state_copies=0)
             preset = rm.PRESETS[name]
@@ -224,10 +224,18 @@ def max_state_hz(n: int, signed: bool, relay: bool, bc_hz: float, utilisation: f
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", metavar="FILE", default=None, help="write the airtime table's rows as JSON to FILE")
+    ap.add_argument("--vessels", default=",".join(str(n) for n in PRESET_SIZES), metavar="N,N,...",
+                    help="fleet sizes of the airtime table (default %(default)s)")
     args = ap.parse_args(argv)
+    try:
+        fleet_sizes = tuple(int(x) for x in args.vessels.split(","))
+    except ValueError:
+        ap.error(f"--vessels: expected fleet sizes like 12,24,30, got {args.vessels!r}")
+    if any(not 1 <= n <= 248 for n in fleet_sizes):
+        ap.error(f"--vessels: each fleet size must be in [1, 248], got {args.vessels!r}")
     _fleet.print_header()
     _, source = radio_model()
-    rows = preset_rows(True)
+    rows = preset_rows(True, fleet_sizes)
     print_preset_table(rows, source)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
