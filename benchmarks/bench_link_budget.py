@@ -93,7 +93,7 @@ def codec(sysid: int, comp: int, signed: bool) -> FleetCodec:
     return c
 
 
-def sizes(n: int, signed: bool) -> dict[str, float]:
+def sizes(n: int, signed: bool) -> dict[str, Any]:
     """Mean encoded bytes per packet of each kind, for a fleet of n."""
     gs = codec(GS_SYSID, gsp.GS_COMPONENT, signed)
     slots = _fleet.grid_slots(n)

@@ -133,6 +133,7 @@ def test_parse_capacity_refuses(text) -> None:
 
 def test_preset_capacity_uses_the_model_accounting() -> None:
     cap = parse_capacity("sik57", presets=rm)
+    assert cap is not None
     streams = fleet_streams(packet_sizes(12, True), 12)
     a = allocate(streams, cap)
     flows = [rm.Flow(f.sender, f.size_b, f.rate_hz) for s in streams for f in s.flows(a.rates_hz[s.name])]
@@ -194,6 +195,7 @@ def test_meter_measures_per_window() -> None:
 
 def test_meter_uses_the_capacity_accounting_and_needs_none() -> None:
     cap = parse_capacity("sik57", presets=rm)
+    assert cap is not None
     m = AirtimeMeter(cap.utilisation, window_s=1.0)
     m.update(0.0, 0, 0, 0, 0)
     m.update(1.0, 10, 1000, 5, 250)
