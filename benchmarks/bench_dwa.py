@@ -22,10 +22,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from groundstation.dwa import DwaParams, DwaState, dwa_plan  # noqa: E402
-from groundstation.dwa_compare import compare_evaluations, format_comparison, paper_like_scenario  # noqa: E402
-from groundstation.dwa_reference import dwa_plan_loop  # noqa: E402
-from groundstation.navigator import nav_init, nav_step  # noqa: E402
+from planner.dwa import DwaParams, DwaState, dwa_plan  # noqa: E402
+from simulation.dwa_compare import compare_evaluations, format_comparison, paper_like_scenario  # noqa: E402
+from simulation.dwa_reference import dwa_plan_loop  # noqa: E402
+from planner.navigator import nav_init, nav_step  # noqa: E402
 
 BODY_M = 5.0 + 0.5 + 0.5      # 4.6: slots 5 m out, hull 0.5 m, margin 0.5 m
 RIM_M = 5.0

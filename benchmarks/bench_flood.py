@@ -143,7 +143,7 @@ def fleet_port(pid: int, gs_port: int) -> int | None:
 
 
 def run_mission(scenario: str, speedup: float, run_dir: Path, rate_hz: float, n_vessels: int) -> dict[str, Any]:
-    argv = [sys.executable, "-m", "groundstation.sitl", scenario, "--speedup", str(speedup), "--run-dir",
+    argv = [sys.executable, "-m", "sitl.launcher", scenario, "--speedup", str(speedup), "--run-dir",
             str(run_dir), "--json", str(run_dir / "m.json"), "-q"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

@@ -4,10 +4,10 @@ Run: .venv/bin/python benchmarks/bench_lockstep.py [--duration-s 60] [--profile-
 
 For 3, 12 and 50 vessels on a grid of slots 6 m apart (>= r0 = 5 m), starting
 in formation, on a goal path past two obstacles (the improved DWA plans every
-ground-station tick), groundstation.lockstep.simulate is run to the same
+ground-station tick), simulation.lockstep.simulate is run to the same
 simulated duration.  Figures:
 
-- realtime_factor (simulated s / wall s, as groundstation/metrics.py defines
+- realtime_factor (simulated s / wall s, as analysis/metrics.py defines
   it), the best of --repeats runs for the small fleets (one run for 50), and
   the same per CPU second of this process (less sensitive to a shared machine);
 - us_per_vessel_tick: wall time per (vessel x 20 Hz tick); flat means linear
@@ -31,8 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _fleet  # noqa: E402
 
-from groundstation.lockstep import simulate  # noqa: E402
-from groundstation.metrics import compute_metrics  # noqa: E402
+from simulation.lockstep import simulate  # noqa: E402
+from analysis.metrics import compute_metrics  # noqa: E402
 
 SIZES = (3, 12, 50)
 

@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python benchmarks/bench_sitl.py [--sizes 3,12,24] [--keep]
 
-For each fleet size, groundstation.sitl.launch (what `usv-sitl` runs) starts
+For each fleet size, sitl.launcher.launch (what `usv-sitl` runs) starts
 the ground station, N usv-sim and N usv-onboard processes on 127.0.0.1 at
 speedup 1 (real time), on a scenario written here: a grid of slots 6 m apart,
 vessels starting in formation, a straight line north at 1 m/s, a short
@@ -11,7 +11,7 @@ after forming).  Afterwards each onboard's final stdout line (`usv-onboard
 vessel I loop ticks T overruns O lateness_p99_ms L busy_s B`, in
 RUN/onboard-I.out) gives the fleet's overrun fraction (sum O /
 sum T) and the per-vessel p99 start lateness (period jitter) at 20 Hz; the
-metrics come from the tlog (groundstation.tlog_metrics, as usv-sitl prints
+metrics come from the tlog (analysis.tlog_metrics, as usv-sitl prints
 them).  A sampler thread reads utime+stime of every process of the run from
 /proc (matched by the run folder in its command line) to split the CPU
 between ground station, simulators and onboards.  After each run, no process
@@ -41,7 +41,7 @@ import _fleet  # noqa: E402
 
 import yaml  # noqa: E402
 
-from groundstation.sitl import launch  # noqa: E402
+from sitl.launcher import launch  # noqa: E402
 
 LINE = re.compile(r"^usv-onboard vessel (\d+) loop ticks (\d+) overruns (\d+) lateness_p99_ms ([\d.]+) busy_s ([\d.]+)")
 DURATION_S = {3: 45.0, 12: 45.0, 24: 40.0}
@@ -103,7 +103,7 @@ class CpuSampler(threading.Thread):
                 continue
             self.cpu_s[pid] = (int(f[11]) + int(f[12])) / CLK
             self.kind[pid] = ("onboard" if "onboard.cli" in cmd else "sim" if "sim_vehicle.cli" in cmd
-                              else "groundstation" if "groundstation.cli" in cmd else "other")
+                              else "groundstation" if "usv_cli.main" in cmd else "other")
 
 
 def run_size(n: int, root: Path) -> dict[str, Any]:

@@ -21,7 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from groundstation.sweep import Job, default_jobs, run_jobs  # noqa: E402
+from analysis.sweep import Job, default_jobs, run_jobs  # noqa: E402
 
 SC = str(ROOT / "config" / "scenarios" / "three_line.yaml")
 DIRECTIONS_DEG = tuple(45.0 * k for k in range(8))

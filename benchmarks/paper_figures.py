@@ -16,10 +16,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from groundstation.lockstep import simulate  # noqa: E402
-from groundstation.metrics import compute_metrics  # noqa: E402
+from simulation.lockstep import simulate  # noqa: E402
+from analysis.metrics import compute_metrics  # noqa: E402
 from groundstation.scenario import load_scenario  # noqa: E402
-from groundstation.sweep import Job, apply_overrides, run_jobs  # noqa: E402
+from analysis.sweep import Job, apply_overrides, run_jobs  # noqa: E402
 
 SC = ROOT / "config" / "scenarios"
 

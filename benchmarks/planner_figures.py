@@ -28,9 +28,9 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
-from groundstation.record_csv import write_record
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
+from analysis.record_csv import write_record
 from groundstation.scenario import load_scenario
 from tests.test_colregs_record import goal, judge, radii, read_csv
 

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from groundstation.route import segments_clear
+from planner.route import segments_clear
 from usv_common.errors import FormationError
 from usv_common.virtual_structure import Shape, check_scale, check_shape
 

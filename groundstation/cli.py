@@ -137,11 +137,11 @@ def _simulate_compare(sc: Any, args: argparse.Namespace) -> int:
     """Experiment 4.5: both evaluation functions, side by side, on the scenario and on random fields."""
     import dataclasses
 
-    from groundstation.dwa_compare import CompareScenario, FieldSpec, compare_evaluations, format_comparison
-    from groundstation.dwa import DwaState
+    from simulation.dwa_compare import CompareScenario, FieldSpec, compare_evaluations, format_comparison
+    from planner.dwa import DwaState
     from groundstation.goal_guidance import body_radius_m, rim
-    from groundstation.lockstep import simulate
-    from groundstation.metrics import compute_metrics
+    from simulation.lockstep import simulate
+    from analysis.metrics import compute_metrics
 
     cfg = sc.gs_config()
     shape = sc.shapes[sc.shape]
@@ -181,15 +181,15 @@ def _simulate_compare(sc: Any, args: argparse.Namespace) -> int:
     if args.plot:
         from pathlib import Path
 
-        from groundstation.plots import plot_dwa_runs
+        from analysis.plots import plot_dwa_runs
         print(f"  wrote {plot_dwa_runs(report.single, csc, Path(args.plot) / f'{sc.name}_dwa_compare.png')}")
     return EXIT_OK
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from groundstation.lockstep import simulate
+    from simulation.lockstep import simulate
     from groundstation.scenario import load_scenario
-    from groundstation.sweep import Job, run_jobs
+    from analysis.sweep import Job, run_jobs
 
     sc = load_scenario(args.scenario, args.setting)
     if sc.compare is not None:
@@ -215,11 +215,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot and last_record is not None:
         from pathlib import Path
 
-        from groundstation.plots import plot_run
+        from analysis.plots import plot_run
         for p in plot_run(last_record, Path(args.plot), prefix=f"{sc.name}_"):
             print(f"  wrote {p}")
     if args.record and last_record is not None:
-        from groundstation.record_csv import write_record
+        from analysis.record_csv import write_record
         rows = write_record(last_record, args.record, args.record_rate)
         print(f"  recorded {rows} rows (seed {last_record.seed}) to {args.record}")
     if args.json:
@@ -387,7 +387,7 @@ def _recorded(tlog: Any, scenario_arg: str | None, setting: str | None, what: st
     from pathlib import Path
 
     from groundstation.scenario import load_scenario
-    from groundstation.tlog_metrics import record_from_tlog
+    from analysis.tlog_metrics import record_from_tlog
 
     scenario = Path(scenario_arg) if scenario_arg else Path(tlog).parent / "scenario.yaml"
     if not scenario.exists():
@@ -404,7 +404,7 @@ def _recorded(tlog: Any, scenario_arg: str | None, setting: str | None, what: st
 def cmd_metrics(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from groundstation.tlog_metrics import metrics_of_record
+    from analysis.tlog_metrics import metrics_of_record
 
     got = _recorded(Path(args.tlog), args.scenario, args.setting, "metrics")
     if isinstance(got, int):
@@ -806,13 +806,13 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 def cmd_plot(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from groundstation.lockstep import simulate
-    from groundstation.plots import plot_run
+    from simulation.lockstep import simulate
+    from analysis.plots import plot_run
     from groundstation.scenario import load_scenario
 
     run = Path(args.run)
     if run.suffix == ".csv":
-        from groundstation.record_csv import RecordError, read_record
+        from analysis.record_csv import RecordError, read_record
         if args.scenario is None:
             print("usv-gs plot: a --record CSV needs --scenario (the scenario it was recorded from)", file=sys.stderr)
             return EXIT_USAGE
@@ -924,7 +924,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"usv-gs: config refused: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except UsvError as exc:
-        from groundstation.plots import PlotUnavailable
+        from analysis.plots import PlotUnavailable
         print(f"usv-gs: {exc}", file=sys.stderr)
         return EXIT_USAGE if isinstance(exc, PlotUnavailable) else EXIT_FAIL
 

@@ -12,7 +12,7 @@ positive clockwise.  Eq. (15) reads x += v dt cos(yaw), y += v dt sin(yaw),
 yaw += omega dt.
 
 Decisions the paper leaves open (the loop reference in
-``groundstation/dwa_reference.py`` implements exactly the same ones, one
+``simulation/dwa_reference.py`` implements exactly the same ones, one
 sample, step and obstacle at a time):
 
 - sigma: min-max normalisation of each term over the admissible samples,

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from groundstation.dwa import DwaParams, DwaState, dwa_plan
-from groundstation.navigator import nav_init, nav_step
+from planner.dwa import DwaParams, DwaState, dwa_plan
+from planner.navigator import nav_init, nav_step
 
 logger = logging.getLogger(__name__)
 

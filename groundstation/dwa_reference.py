@@ -1,4 +1,4 @@
-"""The DWA of groundstation/dwa.py written as plain per-sample Python loops: the reference.
+"""The DWA of planner/dwa.py written as plain per-sample Python loops: the reference.
 
 Same window, same sample grid, same rollout (eq. 15, with v constant:
 x_k - x_0 = v dt sum_{j<k} cos(yaw_j)), same clearance (every step against
@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from groundstation.dwa import DwaInputError, DwaParams, DwaResult, DwaState
+from planner.dwa import DwaInputError, DwaParams, DwaResult, DwaState
 from usv_common.geometry import wrap_pi
 
 _TIE_EPS = 1e-9
@@ -73,7 +73,7 @@ def _normalised(values: list[float], admissible: list[bool], floor: float) -> li
 def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.ndarray,
                   body_radius_m: float, rim_radius_m: float, rim_speed_limit_m_s: float,
                   params: DwaParams, prefer_turn_sign: int = 0) -> DwaResult:
-    """The reference DWA: same signature and result as groundstation.dwa.dwa_plan."""
+    """The reference DWA: same signature and result as planner.dwa.dwa_plan."""
     p = params
     values = (state.x_m, state.y_m, state.yaw_rad, state.speed_m_s, state.yaw_rate_rad_s,
               float(goal_xy[0]), float(goal_xy[1]), body_radius_m)

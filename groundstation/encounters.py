@@ -3,7 +3,7 @@
 One entry per moving obstacle (speed above the navigator's static_speed_m_s):
 
 - ``obstacle``: its index in the scenario;
-- ``situation``: as the navigator classified it (groundstation/colregs.py,
+- ``situation``: as the navigator classified it (planner/colregs.py,
   from the run's decisions); when the navigator did not (rules off), by the
   same classification at the first tick its rule would have seen a risk
   (the direct course to the goal at the DWA's top speed); "none" when it
@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.colregs import (
+from planner.colregs import (
     GIVE_WAY,
     HEAD_ON,
     OVERTAKEN,

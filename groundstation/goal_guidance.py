@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from groundstation.dwa import DwaInputError, DwaState
-from groundstation.navigator import NavState, nav_init, nav_step
+from planner.dwa import DwaInputError, DwaState
+from planner.navigator import NavState, nav_init, nav_step
 from groundstation.reference import GoalPath, ReferenceState
 from usv_common.geometry import clamp, wrap_pi
 from usv_common.virtual_structure import Shape

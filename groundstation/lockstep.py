@@ -78,7 +78,7 @@ def decisions_of(gs: object) -> list:
 
 
 def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
-    """Run one scenario to its duration; return the record (metrics: groundstation.metrics)."""
+    """Run one scenario to its duration; return the record (metrics: analysis.metrics)."""
     seed = sc.seed if seed is None else seed
     p = sc.params
     rng = np.random.default_rng(seed + 1_000_003)  # sensor noise stream, separate from the start draw

@@ -22,7 +22,7 @@ Definitions (SI; all distances hull centre to hull centre unless stated):
   formation was within tolerance (the paper's Figure 22b); null without
   obstacles.
 - encounters: one entry per moving obstacle, {obstacle, situation,
-  passed_side, cpa_m, compliant} (groundstation/encounters.py).
+  passed_side, cpa_m, compliant} (analysis/encounters.py).
 - decisions: the ground station's planner decisions, "t=... s: ..." (text).
 - reference_distance_error_m: largest | |hull - reference| - design | over the
   steady window (the paper's figures 13 and 16).
@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.encounters import encounter_metrics
-from groundstation.lockstep import RunRecord
+from analysis.encounters import encounter_metrics
+from simulation.lockstep import RunRecord
 from groundstation.reference import GoalPath, WaypointPath
 
 STEADY_EXCLUDE_S = 30.0

@@ -6,7 +6,7 @@ monotonic time t_s) returns the next state and one command.
 
 - Route: a visibility graph around the static obstacles (speed below
   static_speed_m_s) inflated by body radius + inflation + route margin
-  (groundstation/route.py).  Moving obstacles are left to the DWA.
+  (planner/route.py).  Moving obstacles are left to the DWA.
 - Subgoal: the current waypoint; advance when within switch_radius_m of it
   or when the next one is visible with the inflation margin.  Re-plan when the
   straight line to the subgoal would hit a static obstacle (blocked).
@@ -15,7 +15,7 @@ monotonic time t_s) returns the next state and one command.
   encounter_lookahead_s makes the subgoal a point astern of it; in its
   short horizon the DWA alone turns ahead of a crossing boat and ends up
   escorting it.  With the rules of the road (colregs, the default setting)
-  this is replaced by groundstation/colregs.py: each encounter classified
+  this is replaced by planner/colregs.py: each encounter classified
   (head-on, crossing give-way or stand-on, overtaking) and one early,
   substantial course alteration held, the DWA preferring its side.
 - Turning onto the goal: the top speed is capped so the turning circle
@@ -44,9 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from groundstation.colregs import ColregsParams, Encounter, aside_point, colregs_step, still_coming
-from groundstation.dwa import DwaParams, DwaResult, DwaState, check_inputs, dwa_plan, point_clearance
-from groundstation.route import Route, plan_route, segment_clear
+from planner.colregs import ColregsParams, Encounter, aside_point, colregs_step, still_coming
+from planner.dwa import DwaParams, DwaResult, DwaState, check_inputs, dwa_plan, point_clearance
+from planner.route import Route, plan_route, segment_clear
 
 logger = logging.getLogger(__name__)
 
@@ -245,7 +245,7 @@ def nav_step(nav: NavState, state: DwaState, goal_xy: tuple[float, float], obsta
              ) -> tuple[NavState, NavOutput]:
     """One planning tick at time t_s (s). Returns the new state and the command.
 
-    colregs: the rules of the road for moving obstacles (groundstation/colregs.py);
+    colregs: the rules of the road for moving obstacles (planner/colregs.py);
     None or disabled: the plain give-way astern of crossing vessels.
     route_bodies, route_penalty_m: as for nav_init (re-plans choose again).
     """

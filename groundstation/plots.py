@@ -14,7 +14,7 @@ module never needs matplotlib; without it the functions raise PlotUnavailable.
 - ``plot_dwa_compare(paths, obstacles, out_path, ...)``: the paths of the
   original and the improved DWA evaluation around the obstacles (Figure 19);
   ``plot_dwa_runs(runs, scenario, out_path)`` draws it from
-  groundstation.dwa_compare's rollouts (``CompareReport.single``).
+  simulation.dwa_compare's rollouts (``CompareReport.single``).
 """
 from __future__ import annotations
 
@@ -27,13 +27,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from groundstation.lockstep import RunRecord
-from groundstation.metrics import _design
+from simulation.lockstep import RunRecord
+from analysis.metrics import _design
 from groundstation.reference import GoalPath, WaypointPath
 from usv_common.errors import UsvError
 
 if TYPE_CHECKING:
-    from groundstation.dwa_compare import CompareScenario, RunMetrics
+    from simulation.dwa_compare import CompareScenario, RunMetrics
 
 logger = logging.getLogger(__name__)
 
@@ -419,7 +419,7 @@ def plot_dwa_compare(paths: Mapping[str, np.ndarray], obstacles: np.ndarray, out
     where they are at t=0 (the comparison's fields are static); body_radius_m > 0 also
     draws each obstacle grown by it (the rollout's collision boundary); notes[name], if
     given, is appended to that path's legend entry (for example why it stopped).
-    plot_dwa_runs draws it from groundstation.dwa_compare's rollouts.
+    plot_dwa_runs draws it from simulation.dwa_compare's rollouts.
     """
     _matplotlib()
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 5)
@@ -459,7 +459,7 @@ def plot_dwa_compare(paths: Mapping[str, np.ndarray], obstacles: np.ndarray, out
 
 def plot_dwa_runs(runs: Mapping[str, RunMetrics], scenario: CompareScenario, out_path: Path,
                   title: str | None = None) -> Path:
-    """plot_dwa_compare of groundstation.dwa_compare rollouts of one scenario.
+    """plot_dwa_compare of simulation.dwa_compare rollouts of one scenario.
 
     runs: evaluation -> RunMetrics with path_xy (``CompareReport.single``, or
     ``{e: dwa_compare.simulate(scenario, params_e)}``); the legend tells whether each

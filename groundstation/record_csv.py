@@ -31,7 +31,7 @@ from typing import TextIO
 
 import numpy as np
 
-from groundstation.lockstep import RunRecord
+from simulation.lockstep import RunRecord
 from groundstation.scenario import Scenario
 from usv_common.errors import UsvError
 from usv_common.geometry import wrap_pi

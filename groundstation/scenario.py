@@ -17,8 +17,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from groundstation.adapt import AdaptSpec
-from groundstation.colregs import ColregsParams
-from groundstation.dwa import DwaParams
+from planner.colregs import ColregsParams
+from planner.dwa import DwaParams
 from groundstation.reference import CirclePath, GoalPath, LinePath, Path, ReferenceParams, WaypointPath
 from groundstation.station import FormationParams, GsConfig
 from onboard.config import MAX_VESSELS, ONBOARD_GROUPS, LinkParams

@@ -170,7 +170,7 @@ class SitlRun:
 
     def start_gs(self, name: str = "groundstation", resume: bool = False) -> Child:
         """The ground station (again on the same port, and resuming, after a restart)."""
-        argv = [sys.executable, "-m", "groundstation.cli", "run", self.scenario_path, "--fleet",
+        argv = [sys.executable, "-m", "usv_cli.main", "run", self.scenario_path, "--fleet",
                 "udpin:127.0.0.1:0" if self.gs_port is None else f"udpin:127.0.0.1:{self.gs_port}",
                 "--speedup", str(self.speedup), "--run-dir", str(self.run_dir)] + self.extra_gs
         if self.setting:
@@ -229,7 +229,7 @@ class SitlRun:
             self.start_onboard(i)
 
     def metrics(self) -> dict[str, Any] | None:
-        from groundstation.tlog_metrics import metrics_from_tlog
+        from analysis.tlog_metrics import metrics_from_tlog
 
         tlog = self.run_dir / "mission.tlog"
         if not tlog.exists():
@@ -338,7 +338,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from groundstation.cli import summary_lines
+    from usv_cli.main import summary_lines
     from groundstation.scenario import load_scenario
     try:
         sc = load_scenario(args.scenario, args.setting)   # refuse bad config before anything starts

@@ -61,8 +61,8 @@ class GsConfig:
     leader: LeaderParams = field(default_factory=LeaderParams)
     limits: VesselLimits = field(default_factory=VesselLimits)
     obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
-    dwa: Any = None  # groundstation.dwa.DwaParams for a goal path
-    colregs: Any = None  # groundstation.colregs.ColregsParams (None: no rules of the road)
+    dwa: Any = None  # planner.dwa.DwaParams for a goal path
+    colregs: Any = None  # planner.colregs.ColregsParams (None: no rules of the road)
     adapt: Any = None    # groundstation.adapt.AdaptSpec (None: the formation keeps its shape and scale)
 
 

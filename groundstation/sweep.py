@@ -48,8 +48,8 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Mapping[str, Any]]) -> Any:
 
 def run_job(job: Job) -> dict[str, Any]:
     """Run one job; the metrics, with the job's tag added."""
-    from groundstation.lockstep import simulate
-    from groundstation.metrics import compute_metrics
+    from simulation.lockstep import simulate
+    from analysis.metrics import compute_metrics
     from groundstation.scenario import load_scenario
 
     sc = apply_overrides(load_scenario(job.scenario, job.setting), job.overrides)

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.lockstep import RunRecord
-from groundstation.metrics import compute_metrics
+from simulation.lockstep import RunRecord
+from analysis.metrics import compute_metrics
 from groundstation.reference import GoalPath, WaypointPath
 from groundstation.scenario import Scenario
 from onboard.inbox import GS_SYSID

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.control import pid_alive as control_pid_alive
-from groundstation.sitl import launch
+from sitl.launcher import launch
 
 
 def pid_alive(pid: int) -> bool:

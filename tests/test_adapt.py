@@ -15,10 +15,10 @@ from groundstation.adapt import (
     fits,
     note,
 )
-from groundstation.dwa import DwaParams, DwaState
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
-from groundstation.navigator import nav_init
+from planner.dwa import DwaParams, DwaState
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
+from planner.navigator import nav_init
 from groundstation.reference import GoalPath
 from groundstation.scenario import load_scenario
 from groundstation.station import GsConfig

@@ -17,7 +17,7 @@ import pytest
 
 from groundstation import control as ctl
 from groundstation.airtime_report import AirtimeReport, parse_airtime_chunks
-from groundstation.cli import airtime_lines
+from usv_cli.main import airtime_lines
 from groundstation.process import ANNOUNCE_PERIOD_S, GroundStation
 from groundstation.scenario import load_scenario
 from usv_common.airtime import neighbour_stale_s
@@ -323,7 +323,7 @@ def test_usv_gs_status_prints_the_airtime(monkeypatch: Any, capsys: Any, as_json
     import argparse
     import json
 
-    from groundstation import cli
+    from usv_cli import main as cli
 
     doc = {"capacity": "sik57", "sent_b_s": 812.0, "heard_b_s": 3050.5, "measured": 0.71, "peak": 0.75,
            "target": 0.8, "verdict": "cut", "planned": 0.8, "planned_default": 2.37, "slowdown_s": 0.0,

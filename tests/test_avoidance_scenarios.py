@@ -3,8 +3,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
 from groundstation.scenario import load_scenario
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.dwa import DwaParams, DwaState
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
-from groundstation.navigator import nav_init, nav_step, turn_speed_cap
+from planner.dwa import DwaParams, DwaState
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
+from planner.navigator import nav_init, nav_step, turn_speed_cap
 from groundstation.scenario import load_scenario
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"

@@ -1,10 +1,10 @@
-"""The encounter classification and the alteration choice of groundstation/colregs.py (table-driven)."""
+"""The encounter classification and the alteration choice of planner/colregs.py (table-driven)."""
 import math
 
 import numpy as np
 import pytest
 
-from groundstation.colregs import (
+from planner.colregs import (
     GIVE_WAY,
     HEAD_ON,
     OVERTAKEN,
@@ -79,8 +79,8 @@ def test_metrics_encounters_of_a_head_on(tmp_path, rules, compliant, side):
 
     import yaml
 
-    from groundstation.lockstep import simulate
-    from groundstation.metrics import compute_metrics
+    from simulation.lockstep import simulate
+    from analysis.metrics import compute_metrics
     from groundstation.scenario import load_scenario
     doc = yaml.safe_load((Path(__file__).parent.parent / "config" / "scenarios" / "colregs_head_on.yaml").read_text())
     doc["params"] = {"colregs": {"enabled": rules}}
@@ -93,7 +93,7 @@ def test_metrics_encounters_of_a_head_on(tmp_path, rules, compliant, side):
 
 
 def test_at_rest_a_vessel_from_astern_makes_the_formation_step_aside_until_it_has_passed():
-    from groundstation.colregs import aside_point, still_coming
+    from planner.colregs import aside_point, still_coming
     # the formation at rest at the origin facing north; a boat 12 m astern on our track at 0.8 m/s
     obs = np.array([[-12.0, 0.5, 2.0, 0.8, 0.0]])
     pt, why = aside_point((0.0, 0.0), 0.0, obs, 6.0, 1.0, 0.05, P)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import yaml
 
-from groundstation.cli import main
+from usv_cli.main import main
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
 

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.cli import main
+from usv_cli.main import main
 from groundstation.scenario import load_scenario
 from usv_common.errors import ConfigError
 from tests.scenario_text import GOOD
@@ -91,7 +91,7 @@ def test_paper_setting_turns_the_additions_off(tmp_path):
 
 
 def test_config_readme_lists_every_parameter_as_the_code_declares_it():
-    from groundstation.cli import params_markdown
+    from usv_cli.main import params_markdown
     readme = (Path(__file__).parent.parent / "config" / "README.md").read_text()
     assert params_markdown().strip() in readme, "config/README.md is stale: regenerate with `usv-gs params`"
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from groundstation.cli import main as gs_main
+from usv_cli.main import main as gs_main
 from groundstation.scenario import MAX_OBSTACLES, load_scenario
 from onboard.cli import main as onboard_main
 from onboard.config import MAX_VESSEL_INDEX, MAX_VESSELS, load_onboard
@@ -48,7 +48,7 @@ def test_billion_laughs_is_refused_at_once(tmp_path):
     assert len(LAUGHS) < 1200
     t0 = time.monotonic()
     try:
-        p = subprocess.run([sys.executable, "-m", "groundstation.cli", "simulate", str(path)], capture_output=True, check=False,
+        p = subprocess.run([sys.executable, "-m", "usv_cli.main", "simulate", str(path)], capture_output=True, check=False,
                            text=True, timeout=20, preexec_fn=_limit_memory, env=dict(os.environ))
     except subprocess.TimeoutExpired:
         pytest.fail("the loader still runs after 20 s")

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from groundstation import control as ctl
-from groundstation.cli import main as gs_main
+from usv_cli.main import main as gs_main
 from usv_common.mavlink import dialect
 
 ROOT = Path(__file__).parent.parent
@@ -161,7 +161,7 @@ def test_control_commands_must_be_signed_with_the_runs_key(tmp_path):
     xdg = tmp_path / "xdg"
     xdg.mkdir(mode=0o700)
     env = dict(os.environ, XDG_RUNTIME_DIR=str(xdg), PYTHONPATH=str(ROOT))
-    gs = subprocess.Popen([sys.executable, "-m", "groundstation.cli", "run",
+    gs = subprocess.Popen([sys.executable, "-m", "usv_cli.main", "run",
                            str(ROOT / "config/scenarios/three_line.yaml"), "--gcs", "none", "--wait-timeout", "60",
                            "--fleet", "udpin:127.0.0.1:0", "--run-dir", str(tmp_path / "run"), "--name", "sec"],
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
@@ -180,7 +180,7 @@ def test_control_commands_must_be_signed_with_the_runs_key(tmp_path):
         key = bytes.fromhex(json.loads(entry.read_text())["key"])
         assert not _raw_command(port, ctl.CMD_ABORT, key=bytes(range(1, 33))), "a wrongly signed abort was answered"
         # the operator's CLI, with the key from the registry
-        p = subprocess.run([sys.executable, "-m", "groundstation.cli", "status", "--gs", "sec"], capture_output=True, check=False,
+        p = subprocess.run([sys.executable, "-m", "usv_cli.main", "status", "--gs", "sec"], capture_output=True, check=False,
                            text=True, timeout=20, env=env)
         assert p.returncode == 0 and "sec: waiting, mission idle" in p.stdout, p.stdout + p.stderr   # not aborted
         assert _raw_command(port, ctl.CMD_STATUS, key=key)

@@ -7,7 +7,7 @@ REPO = Path(__file__).parent.parent
 
 
 def test_dialect_xml_goes_through_stock_mavgen(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "groundstation.cli", "dialect", "xml", str(tmp_path / "xml")],
+    out = subprocess.run([sys.executable, "-m", "usv_cli.main", "dialect", "xml", str(tmp_path / "xml")],
                          capture_output=True, text=True, timeout=60, cwd=REPO, check=False)
     assert out.returncode == 0, out.stderr
     assert sorted(p.name for p in (tmp_path / "xml").iterdir()) == ["common.xml", "minimal.xml", "standard.xml",

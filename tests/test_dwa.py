@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from groundstation.dwa import (DwaInputError, DwaParams, DwaState, dwa_evaluate, dwa_plan, dynamic_window,
+from planner.dwa import (DwaInputError, DwaParams, DwaState, dwa_evaluate, dwa_plan, dynamic_window,
                                sample_grid)
-from groundstation.dwa_reference import dwa_plan_loop
+from simulation.dwa_reference import dwa_plan_loop
 from usv_common.errors import ConfigError
 from usv_common.params import build
 

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from groundstation.sweep import Job, run_jobs
+from analysis.sweep import Job, run_jobs
 
 SC = "config/scenarios/three_line.yaml"
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from groundstation.cli import main
+from usv_cli.main import main
 from groundstation.scenario import load_scenario
 from sim_vehicle import otter, plant, rate_control, sensors, water
 from sim_vehicle.hull import HullCommand, HullParams, HullState
@@ -256,7 +256,7 @@ def test_bad_hull_input_refused(tmp_path, capsys, hull: str, key: str, words: st
 def test_lockstep_with_otter_sbas_and_varying_current_is_deterministic() -> None:
     from pathlib import Path
 
-    from groundstation.lockstep import simulate
+    from simulation.lockstep import simulate
     path = Path(__file__).parent.parent / "config" / "scenarios" / "current_varying_otter.yaml"
     sc = load_scenario(path)
     hull = dataclasses.replace(sc.params.hull, gnss="sbas", compass="magnetic")

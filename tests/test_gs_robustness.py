@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from groundstation.scenario import load_scenario
-from groundstation.tlog_metrics import record_from_tlog
+from analysis.tlog_metrics import record_from_tlog
 from onboard.inbox import GS_SYSID
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import FleetCodec, ShapeAssembler
@@ -214,7 +214,7 @@ def test_the_ground_station_flies_on_when_the_tlog_and_checkpoint_cannot_be_writ
 
 
 def test_usv_gs_run_refuses_an_unwritable_run_folder_with_a_message(tmp_path, capsys):
-    from groundstation.cli import main
+    from usv_cli.main import main
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     code = main(["run", str(SC / "three_line.yaml"), "--run-dir", str(blocker / "run"), "--fleet",
@@ -224,7 +224,7 @@ def test_usv_gs_run_refuses_an_unwritable_run_folder_with_a_message(tmp_path, ca
 
 
 def test_usv_sitl_ends_with_a_message_on_an_unwritable_run_folder(tmp_path, capsys):
-    from groundstation.sitl import main
+    from sitl.launcher import main
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     code = main([str(SC / "three_line.yaml"), "--run-dir", str(blocker / "run"), "-q"])
@@ -233,7 +233,7 @@ def test_usv_sitl_ends_with_a_message_on_an_unwritable_run_folder(tmp_path, caps
 
 
 def test_usv_sitl_says_why_a_cut_short_recording_has_no_metrics(tmp_path):
-    from groundstation.sitl import SitlRun
+    from sitl.launcher import SitlRun
     run = SitlRun(str(SC / "three_line.yaml"), 1.0, None, None, tmp_path / "run", signing=False)
     (tmp_path / "run" / "mission.tlog").write_bytes(b"\x00" * 7)   # the disk filled at once
     assert run.metrics() is None

@@ -8,8 +8,8 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from groundstation.dwa import DwaParams, DwaState
-from groundstation.navigator import NavOutput, nav_init, nav_step
+from planner.dwa import DwaParams, DwaState
+from planner.navigator import NavOutput, nav_init, nav_step
 
 # The paper's 4.6 formation as one vessel: slots 5 m out, hull 0.5 m, margin 0.5 m; a vessel's top speed 2 m/s.
 BODY_M = 5.0 + 0.5 + 0.5

@@ -3,8 +3,8 @@ obstacle (config/scenarios/obstacle_current_otter.yaml).  After the goal each hu
 against the current (the steady window of the metric is almost all station keeping)."""
 import pytest
 
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
 from groundstation.scenario import load_scenario
 
 

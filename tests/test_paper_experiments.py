@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
 from groundstation.scenario import load_scenario
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
@@ -65,7 +65,7 @@ def test_single_vessel_tracking(name, bar):
 
 @pytest.mark.slow
 def test_hull_safety_over_100_random_starts():
-    from groundstation.sweep import Job, run_jobs
+    from analysis.sweep import Job, run_jobs
     for m in run_jobs([Job(str(SC / "three_line.yaml"), seed) for seed in range(100)]):
         seed = m["seed"]
         assert m["min_separation_m"] >= 2.5, f"seed {seed}: {m['min_separation_m']:.2f} m"

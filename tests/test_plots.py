@@ -13,8 +13,8 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from groundstation.lockstep import RunRecord, simulate
-from groundstation.plots import PlotUnavailable, _heading_marker, plot_dwa_compare, plot_dwa_runs, plot_run
+from simulation.lockstep import RunRecord, simulate
+from analysis.plots import PlotUnavailable, _heading_marker, plot_dwa_compare, plot_dwa_runs, plot_run
 from groundstation.scenario import load_scenario
 
 needs_matplotlib = pytest.mark.skipif(importlib.util.find_spec("matplotlib") is None,
@@ -109,7 +109,7 @@ def test_without_matplotlib_plotting_raises_plot_unavailable(tmp_path, monkeypat
 
 
 def test_importing_plots_does_not_import_matplotlib():
-    code = "import sys, groundstation.plots; sys.exit('matplotlib' in sys.modules)"
+    code = "import sys, analysis.plots; sys.exit('matplotlib' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=60).returncode == 0
 
 
@@ -127,9 +127,9 @@ def test_gaps_as_in_a_tlog_record_are_drawn_without_warnings(tmp_path):
 
 @needs_matplotlib
 def test_dwa_runs_of_the_comparison_are_drawn(tmp_path):
-    from groundstation.dwa import DwaParams
-    from groundstation.dwa_compare import CompareScenario, paper_like_scenario
-    from groundstation.dwa_compare import simulate as rollout
+    from planner.dwa import DwaParams
+    from simulation.dwa_compare import CompareScenario, paper_like_scenario
+    from simulation.dwa_compare import simulate as rollout
 
     base = paper_like_scenario()
     sc = CompareScenario(base.name, base.start, base.goal_xy, base.obstacles, time_limit_s=20.0)

@@ -128,7 +128,7 @@ def test_tlog_reads_back_and_mavlogdump_decodes_it(tmp_path, codecs):
     w.close()
     kinds = [m.get_type() for _, m in read_tlog(path)]
     assert kinds == ["USV_STRUCTURE", "USV_STATE"]
-    out = subprocess.run([sys.executable, "-m", "groundstation.cli", "tlogdump", str(path)], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "usv_cli.main", "tlogdump", str(path)], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "USV_STRUCTURE" in out.stdout and "USV_STATE" in out.stdout and "UNKNOWN" not in out.stdout

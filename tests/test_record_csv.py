@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.cli import main
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
-from groundstation.record_csv import (
+from usv_cli.main import main
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
+from analysis.record_csv import (
     COLUMNS,
     KINDS,
     RecordError,

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from groundstation.route import plan_route, segment_clear, segments_clear
+from planner.route import plan_route, segment_clear, segments_clear
 
 
 def _obs(*rows: tuple[float, float, float]) -> np.ndarray:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.sitl import SitlRun
+from sitl.launcher import SitlRun
 from tests.sitl_helpers import UdpTap, assert_no_orphans
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.sitl import SitlRun
+from sitl.launcher import SitlRun
 from tests.sitl_helpers import assert_no_orphans
 from usv_common.mavlink import dialect
 
@@ -58,7 +58,7 @@ def test_gcs_sees_the_fleet_and_reaches_one_vessel(tmp_path):
         pump(12.0)
         assert heartbeats == {1: 11, 2: 11, 3: 11}, heartbeats
         # positions match what the ground station holds for each vessel
-        out = subprocess.run([sys.executable, "-m", "groundstation.cli", "status", "--gs", run.gs_name, "--json"],
+        out = subprocess.run([sys.executable, "-m", "usv_cli.main", "status", "--gs", run.gs_name, "--json"],
                              capture_output=True, text=True, timeout=20)
         rows = {r["sysid"]: r for r in json.loads(out.stdout)["vessels"]}
         pump(1.2)

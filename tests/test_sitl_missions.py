@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.lockstep import simulate
-from groundstation.metrics import compute_metrics
+from simulation.lockstep import simulate
+from analysis.metrics import compute_metrics
 from groundstation.scenario import load_scenario
 from tests.sitl_helpers import assert_no_orphans, run_sitl
 

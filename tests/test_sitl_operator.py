@@ -17,7 +17,7 @@ pytestmark = pytest.mark.sitl
 
 def gs_cli(*args: str, timeout: float = 20.0, env: dict | None = None) -> tuple[int, str, float]:
     t0 = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "groundstation.cli", *args], capture_output=True, text=True,
+    p = subprocess.run([sys.executable, "-m", "usv_cli.main", *args], capture_output=True, text=True,
                        timeout=timeout, env=env)
     return p.returncode, p.stdout + p.stderr, time.monotonic() - t0
 

@@ -19,7 +19,7 @@ from typing import Any
 import pytest
 import yaml
 
-from groundstation.sitl import SitlRun
+from sitl.launcher import SitlRun
 from tests.sitl_helpers import UdpTap, assert_no_orphans
 from usv_common.mavlink import dialect
 
@@ -236,15 +236,15 @@ def test_the_gcs_output_rates(relay_run):
 
 def test_sitl_metrics_have_a_number_wherever_the_lockstep_has_one(relay_run):
     """Item 7: usv-gs metrics on the SITL tlog: no nan (or missing) where the lockstep gives a number."""
-    from groundstation.lockstep import simulate
-    from groundstation.metrics import compute_metrics
+    from simulation.lockstep import simulate
+    from analysis.metrics import compute_metrics
 
     run = relay_run["run"]
     assert relay_run["gs_exit"] == 0
     sitl = run.metrics()
     assert sitl is not None, run.metrics_error
     lock = compute_metrics(simulate(run.sc))
-    # measured against the truth the lockstep has and a tlog has not (documented in groundstation/metrics.py)
+    # measured against the truth the lockstep has and a tlog has not (documented in analysis/metrics.py)
     truth_only = {"receiver_error_m", "receiver_pair_error_m"}
     missing = []
 
@@ -303,7 +303,7 @@ def test_stock_mavlogdump_and_mavgraph_read_a_sitl_tlog_after_dialect_install(re
     env = dict(os.environ, PYTHONPATH=f"{overlay}{os.pathsep}{repo}")
     real_module = Path(pymavlink.__file__).parent / "dialects" / "v20" / "usvfleet.py"
     had_real = real_module.exists()
-    outs = [subprocess.run([sys.executable, "-m", "groundstation.cli", "dialect", "install"], env=env,
+    outs = [subprocess.run([sys.executable, "-m", "usv_cli.main", "dialect", "install"], env=env,
                            capture_output=True, text=True, timeout=120, check=False) for _ in range(2)]
     assert [o.returncode for o in outs] == [0, 0], outs[0].stderr
     installed = overlay / "pymavlink" / "dialects" / "v20" / "usvfleet.py"

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.sitl import SitlRun
+from sitl.launcher import SitlRun
 from tests.faultrelay import FaultRelay
 from tests.sitl_helpers import UdpTap, assert_no_orphans, pid_alive
 from usv_common.mavlink.codec import FleetCodec
@@ -146,7 +146,7 @@ def test_bad_config_exits_2_and_starts_nothing(tmp_path, case):
         text = text.replace("params_placeholder:\n  reference: {cruise_speed_m_s: 1.0}\n", "") + extra
     p = tmp_path / "bad.yaml"
     p.write_text(text)
-    out = subprocess.run([sys.executable, "-m", "groundstation.sitl", str(p), "--run-dir", str(tmp_path / "run")],
+    out = subprocess.run([sys.executable, "-m", "sitl.launcher", str(p), "--run-dir", str(tmp_path / "run")],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out.stdout + out.stderr
     assert words in out.stderr
@@ -159,7 +159,7 @@ def test_bad_key_file_exits_2_and_starts_nothing(tmp_path, case):
     if case == "world_readable":
         key.write_text("ab" * 32 + "\n")
         os.chmod(key, 0o644)
-    out = subprocess.run([sys.executable, "-m", "groundstation.sitl", str(SC / "three_line.yaml"), "--key", str(key),
+    out = subprocess.run([sys.executable, "-m", "sitl.launcher", str(SC / "three_line.yaml"), "--key", str(key),
                           "--run-dir", str(tmp_path / "run")], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out.stdout + out.stderr
     assert "key" in out.stderr

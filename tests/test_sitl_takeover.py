@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from groundstation.sitl import SitlRun
+from sitl.launcher import SitlRun
 from tests.sitl_helpers import UdpTap, assert_no_orphans, gpi_positions, position_at
 from tests.test_sitl_failsafes import SPEEDUP, wait_until, wall
 from usv_common.mavlink import dialect
@@ -60,7 +60,7 @@ class Gcs:
 
 
 def _status(run: SitlRun) -> dict:
-    out = subprocess.run([sys.executable, "-m", "groundstation.cli", "status", "--gs", run.gs_name, "--json"],
+    out = subprocess.run([sys.executable, "-m", "usv_cli.main", "status", "--gs", run.gs_name, "--json"],
                          capture_output=True, text=True, timeout=20)
     assert out.returncode == 0, out.stderr
     return {r["sysid"]: r for r in json.loads(out.stdout)["vessels"]}
@@ -125,7 +125,7 @@ def test_gcs_takes_one_boat_and_keeps_it(tmp_path, how):
         if how == "hold":
             gcs.command(2, 176, 1.0, float(MODE_GUIDED))
         else:
-            out = subprocess.run([sys.executable, "-m", "groundstation.cli", "release", "2", "--gs", run.gs_name],
+            out = subprocess.run([sys.executable, "-m", "usv_cli.main", "release", "2", "--gs", run.gs_name],
                                  capture_output=True, text=True, timeout=20)
             assert out.returncode == 0, out.stdout + out.stderr
         t_back = time.monotonic()

@@ -1,4 +1,4 @@
-# The four encounters of the rules of the road in one mission (groundstation/colregs.py):
+# The four encounters of the rules of the road in one mission (planner/colregs.py):
 # the three-vessel arrowhead heads north to (400, 20) and meets, in turn, a boat head-on
 # (rule 14), one crossing from starboard (rule 15, give way), one crossing from port
 # (rule 17, stand on) and a slower boat ahead (rule 13, overtaking).  The boats keep their

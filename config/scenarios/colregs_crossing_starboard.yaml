@@ -1,4 +1,4 @@
-# COLREGs for the formation as one vessel (groundstation/colregs.py): the three-vessel
+# COLREGs for the formation as one vessel (planner/colregs.py): the three-vessel
 # arrowhead heads north to (150, 0) and meets one boat (a moving circle at constant velocity,
 # which never gives way).  Compliance is judged from the --record CSV by tests/test_colregs_record.py.
 name: colregs_crossing_starboard
