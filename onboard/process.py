@@ -309,7 +309,7 @@ class Onboard:
                                        else math.inf)
         # neighbours send as slowly as this: not stale before.  On a link whose radio reports its txbuf
         # (serial SiK) any vessel may be slowed to the floor, so every vessel there counts the floor
-        lowest = d.state_floor_hz if hasattr(self.fleet, "radio_status") else r["state"]
+        lowest = d.state_floor_hz if getattr(self.fleet, "reports_radio_status", False) else r["state"]
         stale = neighbour_stale_s(self._configured_stale_s, lowest)
         if stale != self.cfg.node.neighbour_stale_s:
             log.info("vessel %d: neighbours stale after %.1f s (states at %.2f Hz or more)", self.cfg.vessel, stale,

@@ -238,6 +238,7 @@ def test_onboard_slows_down_on_a_full_radio_buffer_and_back_within_its_floors() 
         assert ob.allocation is not None and ob.allocation.verdict == "fits"
         assert ob.state_period_s == pytest.approx(0.5) and ob.cfg.node.neighbour_stale_s == pytest.approx(1.0)
         fleet.radio_status = None  # type: ignore[attr-defined]   # a serial radio, no report yet
+        fleet.reports_radio_status = True  # type: ignore[misc]
         ob._apply_airtime(0.0)
         assert ob.state_period_s == pytest.approx(0.5)
         # any vessel on it may be slowed to the floor: neighbours stale only after two floor periods

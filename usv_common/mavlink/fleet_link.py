@@ -122,6 +122,7 @@ class FleetSocket:
 
     shared = False            # a point-to-point link: one peer per address (see transports for shared media)
     radio_status: Any = None  # serial radios only (transports.RadioStatus)
+    reports_radio_status = False   # True where a radio may inject RADIO_STATUS (serial links)
 
     def __init__(self, connection: str, mod: Any = None, *, key: bytes | None = None, link_id: int = 0,
                  stream_state_path: str | None = None) -> None:

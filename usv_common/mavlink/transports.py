@@ -340,6 +340,7 @@ class SerialFleetLink(_SharedMixin, FleetSocket):
 
     MAX_BYTES_PER_POLL = 8192         # read per recv() (a 250 kbaud radio gives ~1.3 kB per 20 Hz tick)
     TX_BUFFER_BYTES = 4096            # queued for the device at most (0.7 s at 57.6 kbaud)
+    reports_radio_status = True       # a SiK radio injects RADIO_STATUS here
 
     def __init__(self, connection: str, mod: Any = None, *, key: bytes | None = None, link_id: int = 0,
                  stream_state_path: str | None = None, clock: Callable[[], float] = time.monotonic,
