@@ -114,7 +114,7 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
             steady &= ~((t >= a) & (t <= b + STEADY_EXCLUDE_S))
 
     settle: list[float | None] = []
-    for ci, (a, b) in enumerate(rec.changes):
+    for ci, (_a, b) in enumerate(rec.changes):
         nxt = rec.changes[ci + 1][0] if ci + 1 < len(rec.changes) else math.inf
         m = (t >= b) & (t < nxt)
         k = _stays_from(ok_tick[m])
@@ -153,7 +153,7 @@ def compute_metrics(rec: RunRecord) -> dict[str, Any]:
     active = rec.active
     sat_frac = float(np.sum(rec.saturated & active) / max(1, np.sum(active)))
     duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
-    final = {f"{i}-{j}": float(dist[-1, k]) for k, (i, j) in enumerate(zip(ii, jj))}
+    final = {f"{i}-{j}": float(dist[-1, k]) for k, (i, j) in enumerate(zip(ii, jj, strict=True))}
     return {
         "scenario": rec.scenario.name,
         "setting": rec.scenario.setting,

@@ -322,7 +322,7 @@ def _neighbour_distances(rec: RunRecord, path: Path) -> Path | None:
         return None
     h = rec.hull_xy
     dist = np.hypot(h[:, ii, 0] - h[:, jj, 0], h[:, ii, 1] - h[:, jj, 1])
-    labels = [f"USV {i + 1}-{j + 1}" for i, j in zip(ii, jj)]
+    labels = [f"USV {i + 1}-{j + 1}" for i, j in zip(ii, jj, strict=True)]
     return _design_series(rec, path, dist, d_pair, labels, "distances between vessels", "hull distance (m)")
 
 

@@ -176,8 +176,8 @@ def read_record(path: str | Path, sc: Scenario) -> RunRecord:
         if v is None:
             v = len(seen)
             seen[key] = v
-            formations[v] = ShapeAnnouncement(v, Shape(f"recorded-{v}", tuple(zip(bx[k].tolist(), by[k].tolist()))),
-                                              identity)
+            slots = tuple(zip(bx[k].tolist(), by[k].tolist(), strict=True))
+            formations[v] = ShapeAnnouncement(v, Shape(f"recorded-{v}", slots), identity)
         version[k] = v
     active = np.all(np.isfinite(struct[:, :, 1:3]), axis=2)
     zeros = np.zeros((T, n, 2))

@@ -14,7 +14,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any
+from collections.abc import Callable, Iterator, Mapping
 
 from usv_common.errors import ConfigError
 
@@ -40,7 +41,8 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Mapping[str, Any]]) -> Any:
     params = sc.params
     for group, values in overrides.items():
         if group not in PARAM_GROUPS:
-            raise ConfigError("<overrides>", f"params.{group}", f"unknown parameter group (allowed: {', '.join(PARAM_GROUPS)})")
+            raise ConfigError("<overrides>", f"params.{group}",
+                              f"unknown parameter group (allowed: {', '.join(PARAM_GROUPS)})")
         params = replace(params, **{group: build(PARAM_GROUPS[group], values, "<overrides>", f"params.{group}",
                                                 base=getattr(params, group))})
     return replace(sc, params=params)

@@ -6,8 +6,9 @@ scale, formation version, mission state), USV_SHAPE (the formations) and
 every vessel's USV_STATE (hull, leader, structure point, command, health).
 Times are simulated seconds: the tlog's wall timestamps scaled by the run's
 speed-up, which is fitted against the ground station's own clock (time_usec of
-its broadcasts) per ground-station session, so a record spans restarts.  Samples are on a grid at the vessel state rate, each vessel's latest
-state held; t = 0 is the mission start (first RUNNING broadcast).
+its broadcasts) per ground-station session, so a record spans restarts.  Samples are
+on a grid at the vessel state rate, each vessel's latest state held; t = 0 is the
+mission start (first RUNNING broadcast).
 """
 from __future__ import annotations
 
@@ -171,7 +172,8 @@ def record_from_tlog(path: str | Path, sc: Scenario) -> RunRecord:
     goal = sc.path.goal_xy if isinstance(sc.path, GoalPath) else (
         sc.path.points[-1] if isinstance(sc.path, WaypointPath) else None)
     if goal is not None:
-        tol = sc.params.reference.goal_tolerance_m if isinstance(sc.path, WaypointPath) else sc.params.dwa.goal_tolerance_m
+        tol = (sc.params.reference.goal_tolerance_m if isinstance(sc.path, WaypointPath)
+               else sc.params.dwa.goal_tolerance_m)
         d = np.hypot(ref[:, 0] - goal[0], ref[:, 1] - goal[1])
         hit = np.flatnonzero(d <= tol + 1e-6)
         reached = float(grid[hit[0]]) if hit.size else None

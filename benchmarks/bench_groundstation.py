@@ -28,7 +28,8 @@ import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -119,7 +120,8 @@ def report(prefix: str, r: dict[str, Any], rate_hz: float) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=300, help="back-to-back running ticks per fleet size")
-    ap.add_argument("--paced-ticks", type=int, default=100, help="10 Hz wall-clock running ticks per fleet size (0: skip)")
+    ap.add_argument("--paced-ticks", type=int, default=100,
+                    help="10 Hz wall-clock running ticks per fleet size (0: skip)")
     args = ap.parse_args()
     _fleet.print_header()
     logging.disable(logging.INFO)
@@ -132,7 +134,8 @@ def main() -> int:
         for n in SIZES:
             r = hot[n]
             report(f"hot_vessels_{n}", r, rate)
-            print(f"hot_vessels_{n}_check: phase={r['phase']} status={r['status']} reference_moved_m={r['moved_m']:.1f} "
+            print(f"hot_vessels_{n}_check: phase={r['phase']} status={r['status']} "
+                  f"reference_moved_m={r['moved_m']:.1f} "
                   f"states_forwarded={r['forwarded']} rejected={r['rejected'] or 0}")
         if args.paced_ticks > 0:
             print(f"paced_ticks_measured_per_size: {args.paced_ticks} (10 Hz wall clock)")

@@ -421,7 +421,8 @@ def main() -> int:
         finally:
             mod.x25crc = fast
         print(f"hot_vessels_50_without_fastcrc_tick_cpu_mean_us: {sum(slow['tick_us']) / len(slow['tick_us']):.0f}")
-        print(f"hot_vessels_50_without_fastcrc_codec_floor_mean_us: {sum(slow['floor_us']) / len(slow['floor_us']):.0f}")
+        slow_floor_us = sum(slow['floor_us']) / len(slow['floor_us'])
+        print(f"hot_vessels_50_without_fastcrc_codec_floor_mean_us: {slow_floor_us:.0f}")
     paced: dict[int, dict[str, Any]] = {}
     if args.paced_ticks > WARMUP_TICKS:
         paced = {n: run_inprocess(n, args.paced_ticks + WARMUP_TICKS, mod, True) for n in SIZES}
@@ -432,7 +433,8 @@ def main() -> int:
         for n in (3, 50):
             report(f"paced_signed_vessels_{n}", run_inprocess(n, args.paced_ticks + WARMUP_TICKS, mod, True, key))
     me = _fleet.vm_status_kb()
-    print(f"bench_process_rss_MB: {me['VmRSS'] / 1024:.1f} (peak {me['VmHWM'] / 1024:.1f}; this process, with the fakes)")
+    print(f"bench_process_rss_MB: {me['VmRSS'] / 1024:.1f} "
+          f"(peak {me['VmHWM'] / 1024:.1f}; this process, with the fakes)")
     real: dict[str, dict[str, Any]] = {}
     if args.real_s > 0:
         with tempfile.TemporaryDirectory(prefix="bench_onboard_") as tmp:
@@ -456,8 +458,10 @@ def main() -> int:
     m3 = sum(src[3]["tick_us"]) / len(src[3]["tick_us"])
     m50 = sum(src[50]["tick_us"]) / len(src[50]["tick_us"])
     worst_ratio = max(sum(r["tick_us"]) / sum(r["floor_us"]) for r in src.values())
-    print(f"target_3_le_1pct_core: {'PASS' if m3 * 1e-6 * RATE_HZ <= 0.01 else 'FAIL'} ({kind} {100 * m3 * 1e-6 * RATE_HZ:.2f} %)")
-    print(f"target_50_le_5pct_core: {'PASS' if m50 * 1e-6 * RATE_HZ <= 0.05 else 'FAIL'} ({kind} {100 * m50 * 1e-6 * RATE_HZ:.2f} %)")
+    print(f"target_3_le_1pct_core: {'PASS' if m3 * 1e-6 * RATE_HZ <= 0.01 else 'FAIL'} "
+          f"({kind} {100 * m3 * 1e-6 * RATE_HZ:.2f} %)")
+    print(f"target_50_le_5pct_core: {'PASS' if m50 * 1e-6 * RATE_HZ <= 0.05 else 'FAIL'} "
+          f"({kind} {100 * m50 * 1e-6 * RATE_HZ:.2f} %)")
     print(f"target_le_3x_codec_floor: {'PASS' if worst_ratio <= 3.0 else 'FAIL'} ({kind}, worst {worst_ratio:.2f}x)")
     for label, r in real.items():
         if r.get("rss_kb"):

@@ -188,7 +188,8 @@ def main() -> int:
             ok = (r["code"] == 0 and bool(m) and m.get("min_separation_m", 0.0) >= 2.5 and ticks > 0
                   and over / ticks < 0.01)
             print(f"{p}_target_under_1pct_overruns_and_separation_ge_2.5m: {'PASS' if ok else 'FAIL'}")
-            print(f"{p}_processes_left_behind: {len(r['left'])}{' (stopped now: ' + str(r['left']) + ')' if r['left'] else ''}")
+            stopped = f" (stopped now: {r['left']})" if r['left'] else ""
+            print(f"{p}_processes_left_behind: {len(r['left'])}{stopped}")
             if m:
                 (root / f"metrics-{n}.json").write_text(json.dumps(m, indent=2))
     finally:

@@ -62,7 +62,8 @@ def main() -> int:
         receivers, mags = [r for r in receivers if r != "rtk"], [m for m in mags if m != 0.25]
     cells = [(mag, hull, gnss) for hull in hulls for gnss in receivers for mag in mags]
     t0 = time.perf_counter()
-    print(f"three_line, {seeds} random starts per direction, 8 directions ({default_jobs() if args.jobs is None else args.jobs} workers)")
+    workers = default_jobs() if args.jobs is None else args.jobs
+    print(f"three_line, {seeds} random starts per direction, 8 directions ({workers} workers)")
     print("| current m/s | hull | receiver | formed | min separation m | tracking rms m (worst) | saturated (worst) "
           "| late formation err rms m (worst) | receivers' pair err rms m (worst) |")
     print("|---|---|---|---|---|---|---|---|---|")

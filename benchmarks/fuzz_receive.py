@@ -46,7 +46,8 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
@@ -95,7 +96,7 @@ def _elements(cls: Any) -> list[tuple[str, str, int]]:
     fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
     tokens = _TOKEN.findall(fmt.lstrip("<>=!@"))
     out: list[tuple[str, str, int]] = []
-    for (count, ch), name in zip(tokens, cls.ordered_fieldnames):
+    for (count, ch), name in zip(tokens, cls.ordered_fieldnames, strict=True):
         n = int(count) if count else 1
         if ch == "s":
             out.append((name, "s", n))
@@ -263,7 +264,7 @@ class Hostile:
     def short_payload(self) -> bytes:
         t = self.pick()
         vals = [self.any_hostile(ch) if ch in "fd" and self.rng.random() < 0.3 else v
-                for v, (_n, ch, _l) in zip(t.values, elements(t.cls))]
+                for v, (_n, ch, _l) in zip(t.values, elements(t.cls), strict=True)]
         self.seq += 1
         return frame(self.mod, t.cls, vals, t.src, t.comp, self.seq,
                      payload_len=self.rng.randrange(1, t.cls.unpacker.size))
@@ -287,7 +288,7 @@ class Hostile:
         t = self.pick()
         data = frame(self.mod, t.cls, t.values if self.rng.random() < 0.5 else
                      [self.any_hostile(ch) if ch in "fd" else v for v, (_n, ch, _l) in zip(t.values,
-                                                                                         elements(t.cls))],
+                                                                                         elements(t.cls), strict=True)],
                      t.src, t.comp, self.seq, v1=True)
         return data or self.random_bytes()
 
@@ -304,7 +305,7 @@ class Hostile:
         t = self.pick()
         r = self.rng
         vals = t.values if r.random() < 0.5 else [self.any_hostile(ch) if ch in "fd" and r.random() < 0.3 else v
-                                                  for v, (_n, ch, _l) in zip(t.values, elements(t.cls))]
+                                                  for v, (_n, ch, _l) in zip(t.values, elements(t.cls), strict=True)]
         return self.emit(t, vals, src=r.choice((0, 255, 250, 1, 2, 3, 4, r.randrange(256))),
                          comp=r.choice((0, 1, 190, 191, 255, r.randrange(256))))
 
@@ -498,7 +499,8 @@ def fuzz_onboard(n: int, seed: int) -> PathResult:
         cmd = o.command
         res.command(cmd.speed_m_s, cmd.yaw_rate_rad_s, lim.max_speed_m_s, lim.max_yaw_rate_rad_s, o.active,
                     category, data)
-        _call(res, "FleetCodec.pack(state)", category, data, lambda: inbox_codec.pack(inbox_codec.state(o.state_msg)))
+        _call(res, "FleetCodec.pack(state)", category, data,
+              lambda msg=o.state_msg: inbox_codec.pack(inbox_codec.state(msg)))
         if math.isfinite(cmd.speed_m_s) and math.isfinite(cmd.yaw_rate_rad_s):
             speed = max(0.0, min(cmd.speed_m_s, lim.max_speed_m_s))
             yaw += max(-lim.max_yaw_rate_rad_s, min(cmd.yaw_rate_rad_s, lim.max_yaw_rate_rad_s)) * DT_S

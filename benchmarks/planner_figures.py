@@ -28,11 +28,11 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from simulation.lockstep import simulate
-from analysis.metrics import compute_metrics
-from analysis.record_csv import write_record
-from groundstation.scenario import load_scenario
-from tests.test_colregs_record import goal, judge, radii, read_csv
+from simulation.lockstep import simulate  # noqa: E402
+from analysis.metrics import compute_metrics  # noqa: E402
+from analysis.record_csv import write_record  # noqa: E402
+from groundstation.scenario import load_scenario  # noqa: E402
+from tests.test_colregs_record import goal, judge, radii, read_csv  # noqa: E402
 
 SC = ROOT / "config" / "scenarios"
 PASSAGES = ("passage_wall_gap", "passage_column", "passage_block12")

@@ -106,7 +106,8 @@ def adapt_init(configs: Sequence[Configuration], t_s: float = 0.0, shape: str | 
     return AdaptState(active, active, t_s - 1e9)
 
 
-def _ahead(xy: tuple[float, float], waypoints: Sequence[tuple[float, float]], length_m: float) -> list[tuple[float, float]]:
+def _ahead(xy: tuple[float, float], waypoints: Sequence[tuple[float, float]],
+           length_m: float) -> list[tuple[float, float]]:
     """The route from xy along the waypoints, cut at length_m: a polyline starting at xy."""
     pts = [xy]
     left = length_m
@@ -165,7 +166,8 @@ def adapt_decide(st: AdaptState, configs: Sequence[Configuration], xy: tuple[flo
         return st, ""
     growing = want.body_m > st.active.body_m
     why = (f"t={t_s:.1f} s: formation {'restored to' if want == configs[0] else 'reshaped to'} {want.label} "
-           f"(body {want.body_m:.1f} m): {'the water ahead is open' if growing else 'the passage ahead is narrower than '}"
+           f"(body {want.body_m:.1f} m): "
+           f"{'the water ahead is open' if growing else 'the passage ahead is narrower than '}"
            + ("" if growing else f"{st.active.label} (body {st.active.body_m:.1f} m)"))
     return AdaptState(want, st.active, t_s), why
 

@@ -13,7 +13,7 @@ and announces the assignment with the shape.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 
 def hungarian(cost: Sequence[Sequence[float]]) -> list[int]:

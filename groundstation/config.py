@@ -5,7 +5,7 @@ Kept apart from the tick (station.py) and the goal guidance so those import it w
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -37,8 +37,10 @@ class FormationParams:
     scale_rate_1_s: float = param(0.02, "1/s", 0.001, 1.0, "largest rate of change of the scale l")
     scale_min: float = param(0.3, "-", 0.05, 1.0, "smallest scale an operator may ask for")
     scale_max: float = param(3.0, "-", 1.0, 20.0, "largest scale an operator may ask for")
-    body_margin_m: float = param(0.5, "m", 0.0, 20.0, "added to farthest slot + hull radius for the DWA's one-vessel radius")
-    rim_speed_fraction: float = param(0.9, "-", 0.1, 1.0, "outermost slot speed bound, as a fraction of a vessel's top speed")
+    body_margin_m: float = param(0.5, "m", 0.0, 20.0,
+                                 "added to farthest slot + hull radius for the DWA's one-vessel radius")
+    rim_speed_fraction: float = param(0.9, "-", 0.1, 1.0,
+                                      "outermost slot speed bound, as a fraction of a vessel's top speed")
     adapt_lookahead_m: float = param(45.0, "m", 1.0, 1000.0,
                                      "formation.adapt: the route this far ahead must fit the configuration in force")
     adapt_hold_s: float = param(10.0, "s", 0.0, 600.0, "formation.adapt: restore no sooner than this after a change")

@@ -269,7 +269,7 @@ def send_command(port: int, command: int, param1: float = 0.0, param2: float = 0
         while time.monotonic() < deadline and (settle is None or time.monotonic() < settle):
             try:
                 data, _ = sock.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 continue

@@ -26,7 +26,8 @@ import logging
 import socket
 import struct
 from collections import Counter
-from typing import Any, Iterable
+from typing import Any
+from collections.abc import Iterable
 
 from usv_common.errors import ConfigError
 from usv_common.mavlink.codec import PackCounters, pack_fitted, pack_with_seq

@@ -12,7 +12,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -159,7 +160,7 @@ class Scenario:
             doc["geofence"] = [list(p) for p in self.geofence]
         return doc
 
-    def with_setting(self, setting: str) -> "Scenario":
+    def with_setting(self, setting: str) -> Scenario:
         """The same scenario under another setting (the file's overrides still apply on top)."""
         if setting not in SETTINGS:
             raise ConfigError(self.source, "setting", f"expected one of {', '.join(SETTINGS)}, got {brief(setting)}")
@@ -259,7 +260,7 @@ class _Reader:
             return default
         return _point(self.source, self._k(k), self.data[k])
 
-    def child(self, k: str, allowed: tuple[str, ...]) -> "_Reader":
+    def child(self, k: str, allowed: tuple[str, ...]) -> _Reader:
         return _Reader(self.source, self.data.get(k, {}), self._k(k), allowed)
 
 
@@ -357,7 +358,8 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
             raise ConfigError(source, "formation.adapt.shapes", f"expected a list of shape names, got {names!r}")
         for i, n in enumerate(names):
             if n not in shapes:
-                raise ConfigError(source, f"formation.adapt.shapes[{i}]", f"unknown shape {n!r} (known: {', '.join(shapes)})")
+                raise ConfigError(source, f"formation.adapt.shapes[{i}]",
+                                  f"unknown shape {n!r} (known: {', '.join(shapes)})")
         smin = scale_ok(ar.num("scale_min"), "formation.adapt.scale_min") if ar.has("scale_min") else None
         if smin is not None and smin > scale:
             raise ConfigError(source, "formation.adapt.scale_min", f"{smin} is above the formation's scale {scale}")
@@ -426,7 +428,8 @@ def parse_scenario(data: Any, source: str, setting: str | None = None) -> Scenar
     obstacles = np.array(obs, dtype=float).reshape(-1, 5)
 
     orr = top.child("origin", ("lat_deg", "lon_deg", "alt_m"))
-    origin = Origin(orr.num("lat_deg", DEFAULT_ORIGIN[0], -89.0, 89.0), orr.num("lon_deg", DEFAULT_ORIGIN[1], -180.0, 180.0),
+    origin = Origin(orr.num("lat_deg", DEFAULT_ORIGIN[0], -89.0, 89.0),
+                    orr.num("lon_deg", DEFAULT_ORIGIN[1], -180.0, 180.0),
                     orr.num("alt_m", DEFAULT_ORIGIN[2], -500.0, 9000.0))
     from onboard.config import parse_geofence
     geofence = parse_geofence(top.raw("geofence"), source)

@@ -38,8 +38,10 @@ class FixFilterParams:
     position_sigma_m: float = param(0.3, "m", 0.001, 50.0,
                                     "assumed white error of a reported position, per axis (RTK about 0.02, "
                                     "SBAS about 0.3)")
-    velocity_sigma_m_s: float = param(0.05, "m/s", 0.001, 10.0, "assumed white error of a reported ground velocity, per axis")
-    accel_sigma_m_s2: float = param(0.5, "m/s^2", 0.001, 50.0, "white-acceleration process noise: how hard the hull can be pushed")
+    velocity_sigma_m_s: float = param(0.05, "m/s", 0.001, 10.0,
+                                      "assumed white error of a reported ground velocity, per axis")
+    accel_sigma_m_s2: float = param(0.5, "m/s^2", 0.001, 50.0,
+                                    "white-acceleration process noise: how hard the hull can be pushed")
     reset_m: float = param(10.0, "m", 0.1, 1000.0, "an innovation beyond this re-seeds the filter on the fix")
 
 

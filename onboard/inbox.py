@@ -11,7 +11,8 @@ from __future__ import annotations
 import logging
 import math
 from collections import Counter
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from usv_common.geo import Origin
 from usv_common.mavlink.ids import GCS_TO_VEHICLE, GS_SYSID, UsvCommand, VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS  # noqa: F401

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 from onboard.drift import ZERO_DRIFT, DriftParams, DriftState, drift_update, lateral_update
 from onboard.fix_filter import FixFilterParams, FixFilterState, estimate_at, filter_step
@@ -39,9 +39,12 @@ class NodeParams:
     rate_hz: float = param(20.0, "Hz", 1.0, 200.0, "control loop rate")
     broadcast_timeout_s: float = param(1.0, "s", 0.05, 30.0, "hold when the structure broadcast is older than this")
     fix_timeout_s: float = param(1.0, "s", 0.05, 30.0, "stop commanding when the own position fix is older than this")
-    neighbour_stale_s: float = param(1.0, "s", 0.1, 60.0, "a neighbour's state older than this is stale: kept clear of as a growing obstacle")
+    neighbour_stale_s: float = param(1.0, "s", 0.1, 60.0,
+                                     "a neighbour's state older than this is stale: "
+                                     "kept clear of as a growing obstacle")
     neighbour_growth_m_s: float = param(0.5, "m/s", 0.0, 10.0, "how fast a stale neighbour's keep-clear circle grows")
-    neighbour_max_growth_m: float = param(10.0, "m", 0.0, 100.0, "largest growth of a stale neighbour's keep-clear circle")
+    neighbour_max_growth_m: float = param(10.0, "m", 0.0, 100.0,
+                                          "largest growth of a stale neighbour's keep-clear circle")
     failsafe_mode: str = param("loiter", "-", None, None,
                                "the autopilot mode of every stop (hold, abort, done, fence, ground station lost): "
                                "loiter holds station against the current, hold stops the motors and drifts",
@@ -219,7 +222,7 @@ def node_step(state: NodeState, cfg: NodeConfig, now_s: float, dt_s: float,
     stale_s = cfg.node.neighbour_stale_s
     isfinite = math.isfinite
     max_growth = cfg.node.neighbour_max_growth_m
-    for nb, rx in zip(neighbours, neighbours_rx_s):
+    for nb, rx in zip(neighbours, neighbours_rx_s, strict=True):
         # far away (even grown to its largest, NaN compares False): nothing to do this tick
         if not (abs(nb.hull_x_m - hx) <= reach + max_growth and abs(nb.hull_y_m - hy) <= reach + max_growth):
             continue

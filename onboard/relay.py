@@ -20,7 +20,8 @@ everything else of VEHICLE_TO_GCS goes on to the ground station.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
+from collections.abc import Mapping, Sequence
 
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 # ArduPilot's REQUEST_DATA_STREAM groups (MAV_DATA_STREAM_*) that hold a message the loop depends on

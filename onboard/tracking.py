@@ -56,8 +56,10 @@ class TrackingParams:
     k_i: float = param(0.05, "1/s^2", 0.0, 10.0, "heading integral gain K_I of eq. (26)")
     integral_limit_rad_s: float = param(0.2, "rad/s", 0.0, 5.0, "bound on the integral term's turn-rate contribution")
     rho_min_m: float = param(0.3, "m", 0.0, 10.0, "below this the bearing is undefined: steer to the leader's heading")
-    velocity_feedforward: bool = param(True, "-", None, None, "steer along leader velocity + K_rho error (default setting)")
-    yaw_rate_feedforward: bool = param(True, "-", None, None, "feed the leader's path turn rate forward (default setting)")
+    velocity_feedforward: bool = param(True, "-", None, None,
+                                       "steer along leader velocity + K_rho error (default setting)")
+    yaw_rate_feedforward: bool = param(True, "-", None, None,
+                                       "feed the leader's path turn rate forward (default setting)")
     feedforward_min_speed_m_s: float = param(0.5, "m/s", 0.0, 10.0,
                                              "the path turn rate is fed forward only while the leader is this fast")
     speed_reference: str = param("auto", "-", None, None,
@@ -77,7 +79,8 @@ class TrackingParams:
                                                  "ground, at rest: back up only while the drift estimate is below "
                                                  "this (astern thrust is weak: into a stronger current the bow goes)")
     station_deadband_m_s: float = param(0.03, "m/s", 0.0, 1.0,
-                                        "ground, at rest: keep the heading while the wanted velocity through the drift is below this")
+                                        "ground, at rest: keep the heading while the wanted velocity through the "
+                                        "drift is below this")
     station_k_p: float = param(0.8, "1/s", 0.0, 20.0, "ground, at rest: heading gain")
     station_max_yaw_rate_rad_s: float = param(0.3, "rad/s", 0.01, 5.0, "ground, at rest: largest turn rate")
 

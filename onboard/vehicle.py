@@ -29,7 +29,8 @@ import socket
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from pymavlink import mavutil
 

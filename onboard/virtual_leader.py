@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable
+from collections.abc import Iterable
 
 from usv_common.params import param
 from usv_common.virtual_structure import SlotTarget
@@ -44,10 +44,12 @@ class LeaderParams:
     r0_min_m: float = param(3.0, "m", 0.0, 100.0, "smallest r0 a scale change may give (hull-safety floor)")
     max_speed_m_s: float = param(1.8, "m/s", 0.01, 20.0, "leader speed bound (a vessel must be able to follow)")
     max_accel_m_s2: float = param(1.0, "m/s^2", 0.01, 20.0, "leader acceleration bound")
-    accel_feedforward: bool = param(True, "-", None, None, "feed the structure point's acceleration forward (default setting)")
+    accel_feedforward: bool = param(True, "-", None, None,
+                                    "feed the structure point's acceleration forward (default setting)")
     hull_repulsion: bool = param(True, "-", None, None, "potential also acts between hulls (default setting)")
     leash_m: float = param(1.5, "m", 0.0, 100.0, "leader kept within this of its hull; 0 = no leash (paper)")
-    vortex: float = param(0.6, "-", 0.0, 5.0, "starboard-turning share of the repulsion, breaks symmetric deadlocks; 0 = paper")
+    vortex: float = param(0.6, "-", 0.0, 5.0,
+                          "starboard-turning share of the repulsion, breaks symmetric deadlocks; 0 = paper")
 
     def check(self) -> None:
         if self.r0_min_m > self.r0_m:

@@ -203,7 +203,7 @@ def _remaining_m(xy: tuple[float, float], route: Route, index: int) -> float:
     if not wps:
         return math.inf
     total = math.hypot(wps[index][0] - xy[0], wps[index][1] - xy[1])
-    for a, b in zip(wps[index:-1], wps[index + 1:]):
+    for a, b in zip(wps[index:-1], wps[index + 1:], strict=True):
         total += math.hypot(b[0] - a[0], b[1] - a[1])
     return total
 

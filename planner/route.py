@@ -106,7 +106,8 @@ def plan_route(start_xy: tuple[float, float], goal_xy: tuple[float, float], obst
         if label == "goal" and len(inside):
             k = int(inside[0])
             return Route(False, (), math.inf,
-                         f"goal {goal} is inside obstacle {k} at ({obs[k, 0]:.1f}, {obs[k, 1]:.1f}) r={obs[k, 2]:.1f} m: "
+                         f"goal {goal} is inside obstacle {k} at ({obs[k, 0]:.1f}, {obs[k, 1]:.1f}) "
+                         f"r={obs[k, 2]:.1f} m: "
                          f"{dist[k]:.2f} m from its centre, needs {hard[k]:.2f} m")
         if label == "start" and len(inside):
             logger.warning("route: start %s is within %.2f m of obstacle %d's edge", start,
@@ -118,7 +119,7 @@ def plan_route(start_xy: tuple[float, float], goal_xy: tuple[float, float], obst
     ang = 2.0 * math.pi * (np.arange(n_sides) + 0.5) / n_sides
     scale = 1.0 / math.cos(math.pi / n_sides) + 1e-9
     verts = []
-    for (cx, cy), rr in zip(centres, radii):
+    for (cx, cy), rr in zip(centres, radii, strict=True):
         verts.append(np.column_stack([cx + rr * scale * np.cos(ang), cy + rr * scale * np.sin(ang)]))
     vert_arr = np.vstack(verts) if verts else np.zeros((0, 2))
     if len(vert_arr):
@@ -149,7 +150,7 @@ def plan_route(start_xy: tuple[float, float], goal_xy: tuple[float, float], obst
         step = np.hypot(nodes[cand, 0] - nodes[u, 0], nodes[cand, 1] - nodes[u, 1])
         new_g = g_cost[u] + step
         better = new_g < g_cost[cand]
-        for v_node, gv in zip(cand[better], new_g[better]):
+        for v_node, gv in zip(cand[better], new_g[better], strict=True):
             g_cost[v_node] = gv
             parent[v_node] = u
             heapq.heappush(heap, (float(gv + h[v_node]), int(v_node)))

@@ -59,13 +59,13 @@ def _rows(obstacles: np.ndarray) -> list[tuple[float, float, float, float, float
 
 
 def _normalised(values: list[float], admissible: list[bool], floor: float) -> list[float]:
-    vals = [t for t, ok in zip(values, admissible) if ok]
+    vals = [t for t, ok in zip(values, admissible, strict=True) if ok]
     lo = min(vals)
     hi = max(vals)
     span = hi - lo
     denom = span if span > floor else floor
     out = []
-    for t, ok in zip(values, admissible):
+    for t, ok in zip(values, admissible, strict=True):
         out.append((t - lo) / denom if ok and span > _FLAT_EPS else 0.0)
     return out
 
@@ -151,7 +151,7 @@ def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.n
             clearances.append(c)
 
     admissible = []
-    for v, w, c, rim in zip(speeds, rates, clearances, rim_ok):
+    for v, w, c, rim in zip(speeds, rates, clearances, rim_ok, strict=True):
         cc = max(c, 0.0)
         admissible.append(rim and c >= 0.0 and v <= math.sqrt(2.0 * cc * p.decel_m_s2)
                           and abs(w) <= math.sqrt(2.0 * cc * p.yaw_accel_rad_s2))

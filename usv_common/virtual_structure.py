@@ -97,15 +97,16 @@ def slot_target(frame: StructureFrame, slot: Slot) -> SlotTarget:
     qy = s * slot[0] + c * slot[1]
     # S q: q turned by +90 deg (toward starboard for a clockwise heading convention)
     sqx, sqy = -qy, qx
-    l, ld, ldd = frame.scale, frame.scale_rate_1_s, frame.scale_accel_1_s2
+    # lam: the scale lambda of eq. 4
+    lam, ld, ldd = frame.scale, frame.scale_rate_1_s, frame.scale_accel_1_s2
     w, wd = frame.heading_rate_rad_s, frame.heading_accel_rad_s2
-    k_q = ldd - l * w * w
-    k_sq = 2.0 * ld * w + l * wd
+    k_q = ldd - lam * w * w
+    k_sq = 2.0 * ld * w + lam * wd
     return SlotTarget(
-        x_m=frame.x_m + l * qx,
-        y_m=frame.y_m + l * qy,
-        vx_m_s=frame.vx_m_s + l * w * sqx + ld * qx,
-        vy_m_s=frame.vy_m_s + l * w * sqy + ld * qy,
+        x_m=frame.x_m + lam * qx,
+        y_m=frame.y_m + lam * qy,
+        vx_m_s=frame.vx_m_s + lam * w * sqx + ld * qx,
+        vy_m_s=frame.vy_m_s + lam * w * sqy + ld * qy,
         ax_m_s2=frame.ax_m_s2 + k_q * qx + k_sq * sqx,
         ay_m_s2=frame.ay_m_s2 + k_q * qy + k_sq * sqy,
     )

@@ -21,7 +21,8 @@ import numbers
 import struct
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any
+from collections.abc import Iterable
 
 from usv_common.mavlink import dialect
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
@@ -84,8 +85,8 @@ def fit_fields(msg: Any) -> int:
     Raises UnpackableField when a value cannot be represented (the message must then be dropped).
     """
     cls = type(msg)
-    types = dict(zip(cls.fieldnames, cls.fieldtypes))
-    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+    types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
     changed = 0
     for name in cls.fieldnames:
         ftype, alen = types[name], lengths.get(name, 0)

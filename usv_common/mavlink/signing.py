@@ -65,7 +65,8 @@ import stat
 import struct
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from usv_common.errors import ConfigError
 

@@ -12,7 +12,8 @@ import logging
 import struct
 import time
 from pathlib import Path
-from typing import BinaryIO, Iterator
+from typing import BinaryIO
+from collections.abc import Iterator
 
 from usv_common.mavlink import dialect
 
