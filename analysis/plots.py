@@ -186,6 +186,7 @@ def _draw_changes(ax: Any, changes: Sequence[tuple[float, float]]) -> None:
 
 def _trajectories(rec: RunRecord, path: Path) -> Path:
     from matplotlib.lines import Line2D
+    from matplotlib.markers import MarkerStyle
     sc = rec.scenario
     t = rec.t_s
     n = rec.hull_xy.shape[1]
@@ -241,7 +242,7 @@ def _trajectories(rec: RunRecord, path: Path) -> Path:
         Line2D([], [], color="0.3", lw=1.0, ls="--", label="virtual leader"),
         Line2D([], [], color="k", lw=0.9, ls=":", label="structure point"),
         Line2D([], [], color="k", lw=1.0, ls="-.", alpha=0.7, label="reference point"),
-        Line2D([], [], marker=_heading_marker(0.0), ms=11, color="0.6", mec="k", mew=0.5, ls="none",
+        Line2D([], [], marker=MarkerStyle(_heading_marker(0.0)), ms=11, color="0.6", mec="k", mew=0.5, ls="none",
                label=f"vessel, every {MARKER_EVERY_S:.0f} s"),
     ]
     if obs.shape[0]:

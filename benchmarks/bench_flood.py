@@ -158,7 +158,10 @@ def run_mission(scenario: str, speedup: float, run_dir: Path, rate_hz: float, n_
                 docs = sorted(run_dir.glob("onboard-*.yaml"))
                 pids = onboard_pids(run_dir)
                 if len(docs) == n_vessels and len(pids) == n_vessels:
-                    gs_port = int(re.search(r"fleet: udpout:127\.0\.0\.1:(\d+)", docs[0].read_text())[1])
+                    found = re.search(r"fleet: udpout:127\.0\.0\.1:(\d+)", docs[0].read_text())
+                    if found is None:
+                        raise RuntimeError(f"{docs[0]}: no fleet address (udpout:127.0.0.1:PORT)")
+                    gs_port = int(found[1])
                     ports = [p for p in (fleet_port(pid, gs_port) for pid in pids) if p is not None]
                     if len(ports) == n_vessels:
                         break

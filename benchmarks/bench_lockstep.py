@@ -26,6 +26,7 @@ import pstats
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -57,11 +58,12 @@ def profile_run(n: int, duration_s: float) -> None:
     pr.enable()
     simulate(sc)
     pr.disable()
-    st = pstats.Stats(pr)
-    total = max(v[3] for k, v in st.stats.items() if k[2] == "simulate")   # cumulative of simulate()
+    # pstats keeps its table in .stats, which typeshed does not declare: (file, line, name) -> (.., .., .., cum, ..)
+    stats: dict[tuple[str, int, str], tuple[Any, ...]] = pstats.Stats(pr).stats  # type: ignore[attr-defined]
+    total = max(v[3] for k, v in stats.items() if k[2] == "simulate")   # cumulative of simulate()
 
     def cum(fn_name: str, file_part: str) -> float:
-        return sum(v[3] for k, v in st.stats.items() if k[2] == fn_name and file_part in k[0])
+        return sum(v[3] for k, v in stats.items() if k[2] == fn_name and file_part in k[0])
 
     buf = io.StringIO()
     pstats.Stats(pr, stream=buf).sort_stats("cumulative").print_stats(11)

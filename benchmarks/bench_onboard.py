@@ -385,7 +385,7 @@ def main() -> int:
     args = ap.parse_args()
     _fleet.print_header()
     logging.disable(logging.INFO)
-    mod = dialect.load()
+    mod: Any = dialect.load()   # Any: the CRC swap below rebinds one of its functions
     try:
         fc = importlib.metadata.version("fastcrc")
     except importlib.metadata.PackageNotFoundError:

@@ -53,11 +53,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from onboard.inbox import GS_SYSID, FleetInbox  # noqa: E402
+from onboard.inbox import FleetInbox  # noqa: E402
 from onboard.node import HullFix, NodeConfig, NodeState, node_step  # noqa: E402
 from usv_common.geo import Origin  # noqa: E402
 from usv_common.mavlink import dialect  # noqa: E402
 from usv_common.mavlink.codec import FleetCodec, decode_structure  # noqa: E402
+from usv_common.mavlink.ids import GS_SYSID  # noqa: E402
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState  # noqa: E402
 from usv_common.virtual_structure import Shape, StructureFrame  # noqa: E402
 

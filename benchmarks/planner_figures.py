@@ -31,6 +31,7 @@ sys.path.insert(0, str(ROOT))
 from simulation.lockstep import simulate  # noqa: E402
 from analysis.metrics import compute_metrics  # noqa: E402
 from analysis.record_csv import write_record  # noqa: E402
+from groundstation.reference import GoalPath  # noqa: E402
 from groundstation.scenario import load_scenario  # noqa: E402
 from tests.test_colregs_record import goal, judge, radii, read_csv  # noqa: E402
 
@@ -48,6 +49,8 @@ def passages() -> None:
     print("Passages (formation.adapt); straight line = |start -> goal| through the passage at dwa.v_max_m_s")
     for name in PASSAGES + ("block12_two_obstacles",):
         sc = load_scenario(SC / f"{name}.yaml")
+        if not isinstance(sc.path, GoalPath):
+            raise SystemExit(f"{name}: a passage scenario needs a goal path")
         m = compute_metrics(simulate(sc))
         straight = math.dist(sc.path.start_xy, sc.path.goal_xy) / sc.params.dwa.v_max_m_s
         t = m["time_to_goal_s"]

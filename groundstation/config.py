@@ -65,6 +65,6 @@ class GsConfig:
     leader: LeaderParams = field(default_factory=LeaderParams)
     limits: VesselLimits = field(default_factory=VesselLimits)
     obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
-    dwa: DwaParams | None = None          # the planner's parameters, for a goal path
+    dwa: DwaParams = field(default_factory=DwaParams)  # the planner's parameters (used on a goal path)
     colregs: ColregsParams | None = None  # None: no rules of the road
     adapt: AdaptSpec | None = None        # None: the formation keeps its shape and scale

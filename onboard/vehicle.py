@@ -198,8 +198,10 @@ class VehicleLink:
 
     def _recv(self) -> bytes | None:
         """One datagram (b"" if none), or None for one from an address other than the locked peer."""
+        data: bytes
         if not self._udp:
-            return self.conn.recv(65535)
+            data = self.conn.recv(65535)
+            return data
         try:
             data, addr = self.conn.port.recvfrom(65535)
         except (BlockingIOError, InterruptedError):

@@ -96,7 +96,8 @@ def _static(obstacles: np.ndarray, params: DwaParams) -> np.ndarray:
     if len(obstacles) == 0:
         return obstacles
     speed = np.hypot(obstacles[:, 3], obstacles[:, 4])
-    return obstacles[speed <= params.static_speed_m_s]
+    static: np.ndarray = obstacles[speed <= params.static_speed_m_s]
+    return static
 
 
 def _route_clearance(body_radius_m: float, params: DwaParams) -> float:

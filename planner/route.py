@@ -59,7 +59,8 @@ def segments_clear(p_xy: np.ndarray, q_xy: np.ndarray, centres: np.ndarray, radi
     cx = p[0] + t * d[:, 0:1] - centres[None, :, 0]
     cy = p[1] + t * d[:, 1:2] - centres[None, :, 1]
     lim = np.maximum(r - _TANGENT_TOL_M, 0.0)
-    return np.all(cx * cx + cy * cy >= (lim * lim)[None, :], axis=1)
+    clear: np.ndarray = np.all(cx * cx + cy * cy >= (lim * lim)[None, :], axis=1)
+    return clear
 
 
 def segment_clear(p_xy: tuple[float, float], q_xy: tuple[float, float], centres: np.ndarray,

@@ -164,13 +164,14 @@ def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.n
         if any(rim_ok[j] for j in row):
             row = [j for j in row if rim_ok[j]]
         best_c = max(clearances[j] for j in row)
-        best_key = None
+        # the calmest turn among the clearest; ties to the lowest index
+        calm_key: tuple[float, int] | None = None
         pick = row[0]
         for j in row:
             if clearances[j] >= best_c - _TIE_EPS:
-                key = (abs(rates[j]), j)
-                if best_key is None or key < best_key:
-                    best_key, pick = key, j
+                calm = (abs(rates[j]), j)
+                if calm_key is None or calm < calm_key:
+                    calm_key, pick = calm, j
         return DwaResult(speeds[pick], rates[pick], 0, count, clearances[pick], -math.inf, "no_admissible")
 
     g_floor = p.goal_span_floor_m if p.evaluation == "improved" else p.heading_span_floor_rad
@@ -192,7 +193,7 @@ def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.n
         againsts.append(against)
     best = max(scores[s] for s in range(count) if admissible[s])
     pick = -1
-    best_key = None
+    best_key: tuple[float, bool, float, int] | None = None
     for s in range(count):
         if admissible[s] and scores[s] >= best - _TIE_EPS:
             key = (abs(rates[s]), againsts[s], -speeds[s], s)
