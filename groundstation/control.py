@@ -49,11 +49,11 @@ GOAL_MAX_M = 1e5          # the ground station refuses goals farther than this f
 _NAME_CHARS = re.compile(r"[^A-Za-z0-9_.-]")
 
 
-class NoGroundStation(Exception):
+class NoGroundStation(UsvError):
     """No ground station answered (exit code 3)."""
 
 
-class Ambiguous(Exception):
+class Ambiguous(UsvError):
     """Several ground stations run; the operator must name one (exit code 2)."""
 
 

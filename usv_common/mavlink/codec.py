@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 from collections.abc import Iterable
 
+from usv_common.errors import UsvError
 from usv_common.mavlink import dialect
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
 from usv_common.ratelimit import RateLimitedLog
@@ -48,7 +49,7 @@ _INT_RANGES = {"int8_t": (-(1 << 7), (1 << 7) - 1), "uint8_t": (0, (1 << 8) - 1)
 PACK_ERRORS = (struct.error, OverflowError, TypeError, ValueError, IndexError, AttributeError)
 
 
-class UnpackableField(ValueError):
+class UnpackableField(UsvError, ValueError):
     """A field value with no encoding in its wire type (NaN or inf in an integer, not a number at all)."""
 
 
