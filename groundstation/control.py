@@ -50,11 +50,11 @@ GOAL_MAX_M = 1e5          # the ground station refuses goals farther than this f
 _NAME_CHARS = re.compile(r"[^A-Za-z0-9_.-]")
 
 
-class NoGroundStation(Exception):
+class NoGroundStation(UsvError):
     """No ground station answered (exit code 3)."""
 
 
-class Ambiguous(Exception):
+class Ambiguous(UsvError):
     """Several ground stations run; the operator must name one (exit code 2)."""
 
 
@@ -271,7 +271,7 @@ def send_command(port: int, command: int, param1: float = 0.0, param2: float = 0
         while time.monotonic() < deadline and (settle is None or time.monotonic() < settle):
             try:
                 data, _ = sock.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 continue

@@ -96,7 +96,8 @@ def _static(obstacles: np.ndarray, params: DwaParams) -> np.ndarray:
     if len(obstacles) == 0:
         return obstacles
     speed = np.hypot(obstacles[:, 3], obstacles[:, 4])
-    return obstacles[speed <= params.static_speed_m_s]
+    static: np.ndarray = obstacles[speed <= params.static_speed_m_s]
+    return static
 
 
 def _route_clearance(body_radius_m: float, params: DwaParams) -> float:
@@ -203,7 +204,7 @@ def _remaining_m(xy: tuple[float, float], route: Route, index: int) -> float:
     if not wps:
         return math.inf
     total = math.hypot(wps[index][0] - xy[0], wps[index][1] - xy[1])
-    for a, b in zip(wps[index:-1], wps[index + 1:]):
+    for a, b in zip(wps[index:-1], wps[index + 1:], strict=True):
         total += math.hypot(b[0] - a[0], b[1] - a[1])
     return total
 

@@ -59,13 +59,13 @@ def _rows(obstacles: np.ndarray) -> list[tuple[float, float, float, float, float
 
 
 def _normalised(values: list[float], admissible: list[bool], floor: float) -> list[float]:
-    vals = [t for t, ok in zip(values, admissible) if ok]
+    vals = [t for t, ok in zip(values, admissible, strict=True) if ok]
     lo = min(vals)
     hi = max(vals)
     span = hi - lo
     denom = span if span > floor else floor
     out = []
-    for t, ok in zip(values, admissible):
+    for t, ok in zip(values, admissible, strict=True):
         out.append((t - lo) / denom if ok and span > _FLAT_EPS else 0.0)
     return out
 
@@ -151,7 +151,7 @@ def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.n
             clearances.append(c)
 
     admissible = []
-    for v, w, c, rim in zip(speeds, rates, clearances, rim_ok):
+    for v, w, c, rim in zip(speeds, rates, clearances, rim_ok, strict=True):
         cc = max(c, 0.0)
         admissible.append(rim and c >= 0.0 and v <= math.sqrt(2.0 * cc * p.decel_m_s2)
                           and abs(w) <= math.sqrt(2.0 * cc * p.yaw_accel_rad_s2))
@@ -164,13 +164,14 @@ def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.n
         if any(rim_ok[j] for j in row):
             row = [j for j in row if rim_ok[j]]
         best_c = max(clearances[j] for j in row)
-        best_key = None
+        # the calmest turn among the clearest; ties to the lowest index
+        calm_key: tuple[float, int] | None = None
         pick = row[0]
         for j in row:
             if clearances[j] >= best_c - _TIE_EPS:
-                key = (abs(rates[j]), j)
-                if best_key is None or key < best_key:
-                    best_key, pick = key, j
+                calm = (abs(rates[j]), j)
+                if calm_key is None or calm < calm_key:
+                    calm_key, pick = calm, j
         return DwaResult(speeds[pick], rates[pick], 0, count, clearances[pick], -math.inf, "no_admissible")
 
     g_floor = p.goal_span_floor_m if p.evaluation == "improved" else p.heading_span_floor_rad
@@ -192,7 +193,7 @@ def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.n
         againsts.append(against)
     best = max(scores[s] for s in range(count) if admissible[s])
     pick = -1
-    best_key = None
+    best_key: tuple[float, bool, float, int] | None = None
     for s in range(count):
         if admissible[s] and scores[s] >= best - _TIE_EPS:
             key = (abs(rates[s]), againsts[s], -speeds[s], s)

@@ -21,8 +21,10 @@ import numbers
 import struct
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any
+from collections.abc import Iterable
 
+from usv_common.errors import UsvError
 from usv_common.mavlink import dialect
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState
 from usv_common.ratelimit import RateLimitedLog
@@ -47,7 +49,7 @@ _INT_RANGES = {"int8_t": (-(1 << 7), (1 << 7) - 1), "uint8_t": (0, (1 << 8) - 1)
 PACK_ERRORS = (struct.error, OverflowError, TypeError, ValueError, IndexError, AttributeError)
 
 
-class UnpackableField(ValueError):
+class UnpackableField(UsvError, ValueError):
     """A field value with no encoding in its wire type (NaN or inf in an integer, not a number at all)."""
 
 
@@ -84,8 +86,8 @@ def fit_fields(msg: Any) -> int:
     Raises UnpackableField when a value cannot be represented (the message must then be dropped).
     """
     cls = type(msg)
-    types = dict(zip(cls.fieldnames, cls.fieldtypes))
-    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+    types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
     changed = 0
     for name in cls.fieldnames:
         ftype, alen = types[name], lengths.get(name, 0)
