@@ -55,7 +55,7 @@ import groundstation.process as gsp  # noqa: E402
 import onboard.process as obp  # noqa: E402
 from groundstation.config import FormationParams  # noqa: E402
 from onboard.config import LinkParams  # noqa: E402
-from onboard.inbox import GS_SYSID  # noqa: E402
+from usv_common.mavlink.ids import GS_SYSID  # noqa: E402
 from usv_common.geo import Origin  # noqa: E402
 from usv_common.mavlink.codec import CHUNK, FleetCodec  # noqa: E402
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState  # noqa: E402
@@ -185,7 +185,8 @@ def print_preset_table(rows: list[dict[str, Any]], source: str) -> None:
     print("airtime table (signed; shared medium, each packet once; rates = usv_common.airtime allocation at "
           "params.link defaults; util = predicted air utilisation 0-1 from real encoded sizes; planned = the "
           "allocation's own figure from full-frame sizes)")
-    print(f"  {'preset':>7} {'N':>3} {'fits':>8} {'structure':>9} {'state':>6} {'gcs_hb':>6} {'gcs_fast':>8} {'gcs_status':>10} "
+    print(f"  {'preset':>7} {'N':>3} {'fits':>8} {'structure':>9} {'state':>6} {'gcs_hb':>6} {'gcs_fast':>8} "
+          f"{'gcs_status':>10} "
           f"{'announce':>8} {'util_running':>12} {'util_announcing':>15} {'planned':>7} {'at_defaults':>11}")
     for r in rows:
         h = r["rates_hz"]
@@ -259,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
               f"GCS relay per vessel {s['relay_heartbeat']:.0f} + {s['relay_telemetry']:.0f} per position round "
               f"+ {s['relay_status']:.0f} per status round")
     print("table (B/s; down = ground station to vessels, up = vessels to ground station; relay: states re-sent once; "
-          "per_vessel = USV_STATE + HEARTBEAT; gcs = the onboard's relay of its autopilot; no_gcs = the same without it)")
+          "per_vessel = USV_STATE + HEARTBEAT; gcs = the onboard's relay of its autopilot; "
+          "no_gcs = the same without it)")
     print(f"  {'N':>3} {'signing':>8} {'topology':>8} {'down':>7} {'per_vessel':>10} {'gcs':>5} {'up':>7} "
           f"{'total':>7} {'util_pct':>8} {'fits':>5} {'no_gcs_total':>12} {'no_gcs_fits':>11}")
     fits: dict[tuple[int, bool, bool], bool] = {}
@@ -305,11 +307,14 @@ def main(argv: list[str] | None = None) -> int:
     for relay in (True, False):
         for bc, st in ((5.0, 1.0), (5.0, 2.0), (4.0, 1.0), (2.0, 1.0)):
             b = budget(24, True, relay, bc, st, 0.0)
+            verdict = ("fits with 20 % headroom" if b["total"] <= 0.8 * CAPACITY_B_S
+                       else "fits" if b["total"] <= CAPACITY_B_S else "does not fit")
             print(f"option_24_signed_{'relay' if relay else 'direct'}_structure_{bc:g}Hz_state_{st:g}Hz_gcs_off: "
                   f"{b['total']:.0f} B/s = {100 * b['total'] / CAPACITY_B_S:.0f} % "
-                  f"{'fits with 20 % headroom' if b['total'] <= 0.8 * CAPACITY_B_S else ('fits' if b['total'] <= CAPACITY_B_S else 'does not fit')}")
+                  f"{verdict}")
     s = sizes(24, True)
-    print(f"scaling_rule: state_rate_Hz <= (u * {CAPACITY_B_S:.0f} - structure_Hz * {s['structure']} - {s['gs_heartbeat']} "
+    print(f"scaling_rule: state_rate_Hz <= (u * {CAPACITY_B_S:.0f} - structure_Hz * {s['structure']} "
+          f"- {s['gs_heartbeat']} "
           f"- N * ({s['heartbeat']:.0f} + gcs_relay)) / (N * {s['state']:.0f} * (2 if relay else 1))   "
           f"(signed sizes, u = utilisation, gcs_relay = {s['relay_heartbeat']:.0f} + gcs_rate_hz * "
           f"{s['relay_telemetry']:.0f} + gcs_status_rate_hz * {s['relay_status']:.0f} B/s, 0 when off)")

@@ -143,8 +143,8 @@ def run_case(preset: str, n: int, speedup: float, sim_s: float, seed: int) -> di
             else:
                 os.close(fd)
         rep = json.loads(Path(tmp, "radio.json").read_text())
-    flows = [Flow(node, len(pkt), rate) for node, fl in traffic.items() for rate, pkt in fl]
-    predicted = predict_utilisation(PRESETS[preset], flows)
+    flows_: list[Flow] = [Flow(node, len(pkt), rate) for node, fl in traffic.items() for rate, pkt in fl]
+    predicted = predict_utilisation(PRESETS[preset], flows_)
     windows = rep["utilisation_windows"]
     busy_s = rep["utilisation"] * rep["interval_s"]
     return {"preset": preset, "vessels": n, "predicted": predicted, "measured": busy_s / sim_s,

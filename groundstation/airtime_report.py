@@ -55,7 +55,7 @@ class AirtimeReport:
     warned_over_plan: bool = False
 
     @classmethod
-    def of(cls, sc: Any, fleet: Any, vessels: int, link_capacity: str | None = None) -> "AirtimeReport":
+    def of(cls, sc: Any, fleet: Any, vessels: int, link_capacity: str | None = None) -> AirtimeReport:
         """From the scenario (its params.link) and the fleet link; ConfigError for a bad capacity."""
         link = sc.params.link
         settings = settings_of(link, str(getattr(sc, "source", "<scenario>")), link_capacity)

@@ -14,7 +14,7 @@ import signal
 import sys
 from pathlib import Path
 from types import FrameType
-from typing import Sequence
+from collections.abc import Sequence
 
 from usv_common.errors import ConfigError
 
@@ -36,16 +36,22 @@ def setup_logging(verbose: int, quiet: bool, log_file: Path | None) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="usv-onboard", description="USV formation: the onboard (companion computer) process",
+    p = argparse.ArgumentParser(prog="usv-onboard",
+                                description="USV formation: the onboard (companion computer) process",
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("config", help="onboard config YAML (vessel, vehicle, fleet, params); see config/onboard.example.yaml")
+    p.add_argument("config",
+                   help="onboard config YAML (vessel, vehicle, fleet, params); see config/onboard.example.yaml")
     p.add_argument("--vehicle", default=None, help="override the config's vehicle connection string")
     p.add_argument("--fleet", default=None, help="override the config's fleet connection (udpout:HOST:PORT; a "
                    "radio: serial:DEVICE:BAUD, udpbcast:ADDR:PORT, mcast:GROUP:PORT[:IFACE_ADDR], udpmesh:HOST:PORT)")
-    p.add_argument("--key", default=None, metavar="FILE", help="fleet signing key file (overrides the config's key_file)")
-    p.add_argument("--speedup", type=float, default=1.0, help="SITL only: run the clock S times faster (same S as usv-sim)")
-    p.add_argument("--duration", type=float, default=None, help="exit after this many (simulated) seconds; default: run until stopped")
-    p.add_argument("--check", action="store_true", help="report the vehicle's heartbeat, mode, GPS fix and telemetry rates, then exit")
+    p.add_argument("--key", default=None, metavar="FILE",
+                   help="fleet signing key file (overrides the config's key_file)")
+    p.add_argument("--speedup", type=float, default=1.0,
+                   help="SITL only: run the clock S times faster (same S as usv-sim)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="exit after this many (simulated) seconds; default: run until stopped")
+    p.add_argument("--check", action="store_true",
+                   help="report the vehicle's heartbeat, mode, GPS fix and telemetry rates, then exit")
     p.add_argument("--check-timeout", type=float, default=5.0, help="seconds --check waits for the vehicle")
     p.add_argument("--log-dir", type=Path, default=None, help="also log to DIR/onboard-VESSEL.log")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
@@ -57,11 +63,11 @@ def run_check(cfg: object, connection: str, timeout_s: float) -> int:
     """Open the vehicle link, listen for timeout_s, report what the autopilot says."""
     import time
 
-    from onboard.process import MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT
-    from onboard.modes import MODE_NAMES
+    from onboard.relay import MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT
+    from usv_common.mavlink.ids import MODE_NAMES
     from onboard.vehicle import VehicleLink
 
-    vessel = getattr(cfg, "vessel")
+    vessel = cfg.vessel
     link = VehicleLink(connection, vessel + 1)
     t0 = time.monotonic()
     counts = {"GLOBAL_POSITION_INT": 0, "ATTITUDE": 0}
@@ -188,8 +194,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         fc = fleet_sock.counters
         print(f"usv-onboard vessel {cfg.vessel} loop ticks {st.ticks} overruns {st.overruns} "
               f"lateness_p99_ms {1000 * st.lateness_p99_s():.2f} busy_s {st.busy_s:.3f} "
-              f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} inbox_rejected {sum(node.inbox.rejected.values())} "
-              f"max_cmd_speed {node.counters.max_cmd_speed_m_s:.3f} max_cmd_yaw_rate {node.counters.max_cmd_yaw_rate_rad_s:.3f} "
+              f"signing_rejected {getattr(fc, 'rx_rejected_signing', 0)} "
+              f"inbox_rejected {sum(node.inbox.rejected.values())} "
+              f"max_cmd_speed {node.counters.max_cmd_speed_m_s:.3f} "
+              f"max_cmd_yaw_rate {node.counters.max_cmd_yaw_rate_rad_s:.3f} "
               f"feeds_slow {node.counters.extra.get('feeds_slow', 0)} "
               f"gcs_rate_requests_kept {node.counters.extra.get('gcs_rate_requests_kept', 0)} "
               f"gcs_rate_requests_restored {node.counters.extra.get('gcs_rate_requests_restored', 0)} "

@@ -14,13 +14,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 from onboard.drift import DriftParams
 from onboard.fix_filter import FixFilterParams
 from onboard.hull_safety import SafetyParams
-from onboard.inbox import GS_SYSID
 from onboard.node import NodeConfig, NodeParams
+from usv_common.mavlink.ids import GS_SYSID
 from onboard.tracking import TrackingParams
 from onboard.virtual_leader import LeaderParams
 from usv_common.connection import check_connection, check_fleet_connection
@@ -45,7 +46,8 @@ class LinkParams:
     state_rate_hz: float = param(2.0, "Hz", 0.2, 50.0,
                                  "rate of this vessel's USV_STATE on the fleet link (2 Hz fits 12 signed vessels on "
                                  "one 57.6 kbaud radio; see benchmarks/bench_link_budget.py)")
-    telemetry_rate_hz: float = param(20.0, "Hz", 1.0, 50.0, "GLOBAL_POSITION_INT and ATTITUDE rate asked of the autopilot")
+    telemetry_rate_hz: float = param(20.0, "Hz", 1.0, 50.0,
+                                     "GLOBAL_POSITION_INT and ATTITUDE rate asked of the autopilot")
     gcs_rate_hz: float = param(2.0, "Hz", 0.0, 10.0,
                                "rate of the vehicle's position and attitude relayed for the ground control station "
                                "(its heartbeats, STATUSTEXT and answers always; see benchmarks/bench_link_budget.py); "

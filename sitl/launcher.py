@@ -32,7 +32,8 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import IO, Any, Sequence
+from typing import IO, Any
+from collections.abc import Sequence
 
 import yaml
 
@@ -70,7 +71,7 @@ class Child:
         self.argv = argv
         self.log_path = run_dir / f"{name}.out"
         self.err_path = run_dir / f"{name}.err"
-        self.lines: "queue.Queue[str]" = queue.Queue()
+        self.lines: queue.Queue[str] = queue.Queue()
         self._err = open(self.err_path, "wb")
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=self._err, stdin=subprocess.DEVNULL,
                                      preexec_fn=_die_with_parent, text=True, bufsize=1)
@@ -360,7 +361,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="seed of the random start (default: the file's)")
     p.add_argument("--setting", choices=("default", "paper"), default=None, help="override the file's setting")
     p.add_argument("--run-dir", type=Path, default=None, help="run folder (default runs/NAME-TIME)")
-    p.add_argument("--timeout", type=float, default=None, help="wall seconds before giving up (default: 2x the mission + 60)")
+    p.add_argument("--timeout", type=float, default=None,
+                   help="wall seconds before giving up (default: 2x the mission + 60)")
     p.add_argument("--json", default=None, help="also write the metrics to this file")
     p.add_argument("--no-signing", action="store_true", help="leave the fleet link unsigned (signing is on by default)")
     p.add_argument("--key", type=Path, default=None, metavar="FILE",

@@ -38,7 +38,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
+from collections.abc import Callable, Mapping, Sequence
 
 from usv_common.errors import ConfigError
 
@@ -130,7 +131,7 @@ def parse_capacity(text: str | float | int | None, source: str = "<link capacity
     name = str(text).strip()
     if presets is None:
         try:
-            from usv_common import radio_model as presets_mod  # type: ignore[attr-defined]
+            from usv_common import radio_model as presets_mod
         except ImportError as exc:
             raise ConfigError(source, key, f"radio preset {name!r} needs usv_common.radio_model ({exc})") from exc
         presets = presets_mod
@@ -407,7 +408,7 @@ class AirtimeMeter:
         dt = now_s - self._t0
         if dt < self.window_s:
             return False
-        tp, tb, rp, rb = (max(0, a - b) for a, b in zip(totals, self._last))
+        tp, tb, rp, rb = (max(0, a - b) for a, b in zip(totals, self._last, strict=True))
         self.sent_b_s, self.heard_b_s = tb / dt, rb / dt
         if self.utilisation_of is not None:
             flows = [Flow(who, max(1, round(b / n)), n / dt) for who, n, b in (("self", tp, tb), ("heard", rp, rb))

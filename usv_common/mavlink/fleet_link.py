@@ -50,7 +50,8 @@ import re
 import socket
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from usv_common.errors import ConfigError
 from usv_common.mavlink import dialect

@@ -53,7 +53,8 @@ import os
 import socket
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from pymavlink.generator.mavcrc import x25crc
 
