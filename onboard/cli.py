@@ -15,8 +15,12 @@ import sys
 from pathlib import Path
 from types import FrameType
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from usv_common.errors import ConfigError
+
+if TYPE_CHECKING:   # the config module loads yaml and the laws: only when a command needs them
+    from onboard.config import OnboardConfig
 
 log = logging.getLogger(__name__)
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
@@ -59,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def run_check(cfg: object, connection: str, timeout_s: float) -> int:
+def run_check(cfg: OnboardConfig, connection: str, timeout_s: float) -> int:
     """Open the vehicle link, listen for timeout_s, report what the autopilot says."""
     import time
 
