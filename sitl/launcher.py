@@ -166,6 +166,9 @@ class SitlRun:
         self.name = name
         self.gcs_address: str | None = None   # what the ground station opened for a GCS (port chosen)
         self.poses = self.sc.start_poses(self.seed)
+        # behind an emulated radio every process knows its link's capacity: the scenario's, else the preset's
+        declared = str((self.sc.raw_params.get("link") or {}).get("capacity", "none"))
+        self.link_capacity: str | None = declared if declared != "none" else radio
         run_dir.mkdir(parents=True, exist_ok=True)
         self.fleet = Fleet(run_dir)
         self.gs: Child | None = None
@@ -226,6 +229,8 @@ class SitlRun:
             argv += ["--name", self.name]
         if resume:
             argv.append("--resume")
+        if self.link_capacity is not None and "--link-capacity" not in self.extra_gs:
+            argv += ["--link-capacity", self.link_capacity]
         if self.key_file is not None:
             argv += ["--key", str(self.key_file)]
         if self.gs is not None and name == "groundstation":
@@ -261,6 +266,8 @@ class SitlRun:
         vport = vehicle_port if vehicle_port is not None else self.sim_ports[i]
         doc = self.sc.onboard_document(i, f"udpout:127.0.0.1:{vport}", self.onboard_fleet_link(i, fleet_port),
                                        str(self.key_file) if self.key_file else None)
+        if self.link_capacity is not None:
+            doc["params"].setdefault("link", {})["capacity"] = self.link_capacity
         cfg_path = self.run_dir / f"onboard-{i}.yaml"
         cfg_path.write_text(yaml.safe_dump(doc, sort_keys=False))
         return self.fleet.start(name or f"onboard-{i}", [sys.executable, "-m", "onboard.cli", str(cfg_path),
