@@ -1,4 +1,4 @@
-"""The DWA of planner/dwa.py written as plain per-sample Python loops: the reference.
+"""The DWA of planner/dwa/ written as plain per-sample Python loops: the reference.
 
 Same window, same sample grid, same rollout (eq. 15, with v constant:
 x_k - x_0 = v dt sum_{j<k} cos(yaw_j)), same clearance (every step against

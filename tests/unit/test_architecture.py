@@ -125,7 +125,7 @@ def test_no_import_cycle() -> None:
     assert not cycles, cycles
 
 
-TOO_LONG_YET = {"planner.dwa", "usv_cli.main"}   # issue 13: being split
+TOO_LONG_YET = {"usv_cli.main"}   # issue 13: being split
 
 
 @pytest.mark.parametrize("name", [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason="being split"))
