@@ -338,7 +338,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from usv_cli.main import summary_lines
+    from analysis.report import summary_lines
     from groundstation.scenario import load_scenario
     try:
         sc = load_scenario(args.scenario, args.setting)   # refuse bad config before anything starts

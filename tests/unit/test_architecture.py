@@ -125,11 +125,7 @@ def test_no_import_cycle() -> None:
     assert not cycles, cycles
 
 
-TOO_LONG_YET = {"usv_cli.main"}   # issue 13: being split
-
-
-@pytest.mark.parametrize("name", [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason="being split"))
-                                  if m in TOO_LONG_YET else m for m in sorted(MODS)])
+@pytest.mark.parametrize("name", sorted(MODS))
 def test_module_at_most_600_lines(name: str) -> None:
     n = len(MODS[name].read_text().splitlines())
     assert n <= MAX_LINES, f"{MODS[name].relative_to(ROOT)} has {n} lines"
