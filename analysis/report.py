@@ -8,11 +8,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-
 # How a sweep reduces each metric to its worst case.
 _WORST_MIN = {"min_separation_m", "min_obstacle_clearance_m", "realtime_factor"}
-
-
 _WORST_MAX = {"time_to_form_s", "time_to_goal_s", "commands_saturated_fraction", "reference_distance_error_m",
               "wall_time_s", "reference_path_length_m"}
 
