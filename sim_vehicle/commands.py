@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from sim_vehicle.context import Autopilot
 from sim_vehicle.modes import Mode
 
-if TYPE_CHECKING:
-    from sim_vehicle.server import VehicleServer
 
 ACCEPTED: int = mavlink2.MAV_RESULT_ACCEPTED
 DENIED: int = mavlink2.MAV_RESULT_DENIED
@@ -42,17 +41,17 @@ class CommandArgs:
     is_int: bool = False          # COMMAND_INT: params[4], params[5] are x, y (degE7 for a location)
 
 
-Handler = Callable[["VehicleServer", CommandArgs, float], int]
+Handler = Callable[[Autopilot, CommandArgs, float], int]
 
 
-def do_set_mode(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def do_set_mode(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     base_mode, custom_mode = args.params[0], args.params[1]
     if not (math.isfinite(base_mode) and math.isfinite(custom_mode)) or custom_mode < 0:
         return DENIED
     return srv.set_mode_common(int(base_mode), int(custom_mode), now_s)
 
 
-def arm_disarm(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def arm_disarm(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     request = args.params[0]
     if request == 1.0:
         srv.arm(True, now_s)
@@ -63,7 +62,7 @@ def arm_disarm(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
     return UNSUPPORTED  # param1 neither 0 nor 1, as ArduPilot
 
 
-def set_message_interval(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def set_message_interval(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     msg_id, interval_us = args.params[0], args.params[1]
     if not (math.isfinite(msg_id) and math.isfinite(interval_us)) or (interval_us < 0 and interval_us != -1):
         return DENIED
@@ -80,7 +79,7 @@ def set_message_interval(srv: VehicleServer, args: CommandArgs, now_s: float) ->
     return ACCEPTED
 
 
-def get_message_interval(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def get_message_interval(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     msg_id = args.params[0]
     if not math.isfinite(msg_id) or not 0 <= msg_id <= 0xFFFF:
         return DENIED   # MESSAGE_INTERVAL's message_id is a uint16
@@ -91,26 +90,26 @@ def get_message_interval(srv: VehicleServer, args: CommandArgs, now_s: float) ->
     return ACCEPTED
 
 
-def request_message(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def request_message(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     msg_id = args.params[0]
     if not math.isfinite(msg_id):
         return DENIED
     return ACCEPTED if srv.send_now(int(msg_id), now_s) else FAILED
 
 
-def get_home_position(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def get_home_position(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     srv.send_now(mavlink2.MAVLINK_MSG_ID_HOME_POSITION, now_s)
     return ACCEPTED
 
 
-def request_autopilot_capabilities(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def request_autopilot_capabilities(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     if args.params[0] != 1.0:
         return FAILED   # ArduPilot answers only param1 = 1 (send the version)
     srv.send_now(mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now_s)
     return ACCEPTED
 
 
-def do_change_speed(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def do_change_speed(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     """param1 speed type (airspeed is taken as ground speed, as ArduPilot), param2 speed (m/s)."""
     speed_type, speed = args.params[0], args.params[1]
     if not (math.isfinite(speed_type) and math.isfinite(speed)) or int(speed_type) in _SPEED_TYPES_REFUSED:
@@ -118,7 +117,7 @@ def do_change_speed(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
     return ACCEPTED if srv.set_desired_speed(speed) else FAILED
 
 
-def do_reposition(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def do_reposition(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     """Drive to a location in GUIDED, then hold there (param1 speed if > 0, param2 bit 0: may change mode)."""
     speed, flags = args.params[0], args.params[1]
     x, y = args.params[4], args.params[5]
@@ -140,7 +139,7 @@ def do_reposition(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
     return ACCEPTED
 
 
-def return_to_launch(srv: VehicleServer, args: CommandArgs, now_s: float) -> int:
+def return_to_launch(srv: Autopilot, args: CommandArgs, now_s: float) -> int:
     return ACCEPTED if srv.set_mode(Mode.RTL, now_s) else FAILED
 
 

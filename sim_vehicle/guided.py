@@ -10,14 +10,13 @@ station; speed is clamped to WP_SPEED.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from sim_vehicle.context import Autopilot
 from sim_vehicle.modes import Mode
 
-if TYPE_CHECKING:
-    from sim_vehicle.server import VehicleServer
 
 # SET_POSITION_TARGET_*.type_mask groups (POSITION_TARGET_TYPEMASK) as Rover
 # reads them (Rover/defines.h): horizontal bits only, a group is ignored when
@@ -31,7 +30,7 @@ BODY_FRAMES = frozenset({mavlink2.MAV_FRAME_BODY_NED, mavlink2.MAV_FRAME_BODY_OF
 LOCAL_FRAMES = frozenset({mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_LOCAL_OFFSET_NED}) | BODY_FRAMES
 
 
-def on_set_position_target_local_ned(srv: VehicleServer, msg: Any, now_s: float) -> None:
+def on_set_position_target_local_ned(srv: Autopilot, msg: Any, now_s: float) -> None:
     """A guided target, read as ArduPilot Rover's handle_set_position_target_local_ned reads it."""
     if not srv.for_us(msg.target_system, msg.target_component):
         return

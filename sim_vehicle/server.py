@@ -11,8 +11,11 @@ Layers, each usable alone:
 * :class:`~sim_vehicle.link.Link` - one MAVLink 2 connection;
   :class:`~sim_vehicle.vehicle.SimVehicle` and :func:`~sim_vehicle.vehicle.run` -
   one hull on its link and the fixed-rate loop;
-  :mod:`sim_vehicle.params` - the parameter table and protocol;
+  :mod:`sim_vehicle.params` - the parameter table, :mod:`sim_vehicle.param_protocol` its
+  MAVLink protocol; :mod:`sim_vehicle.mission_protocol` - the mission messages;
   :mod:`sim_vehicle.telemetry` - the message builders; :mod:`sim_vehicle.battery`.
+* :class:`~sim_vehicle.context.Autopilot` - what those handler modules may see of the
+  server: they take it, not the server class, so none of them imports the server.
 
 Frames and units: the local frame is the vehicle's own EKF origin (= its home),
 x north (m), y east (m), yaw clockwise from north (rad), yaw rate positive
@@ -60,15 +63,15 @@ from typing import Any, Callable, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim_vehicle import battery, commands, guidance, guided, mission, telemetry
-from sim_vehicle import params as parameters
+from sim_vehicle import battery, commands, guidance, guided, mission, mission_protocol, param_protocol, telemetry
 from sim_vehicle.commands import CommandArgs
+from sim_vehicle.context import NavSolution, ServerStats
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
 from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message, RateLimitedWarning
 from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, GcsFailsafe, Mode,
                                Submode, gcs_failsafe_step)
-from sim_vehicle.params import ParamTable, ServerParams
+from sim_vehicle.params import ParamTable, ServerParams, param_value
 
 log = logging.getLogger(__name__)
 
@@ -105,40 +108,6 @@ class Home:
     lon_deg: float = 149.165230
     alt_m: float = 584.0
     heading_deg: float = 353.0
-
-
-@dataclass(frozen=True)
-class NavSolution:
-    """The autopilot's estimate of its state in its local frame (what an EKF would give).
-
-    Position x_m north, y_m east (m) from the EKF origin; yaw_rad cw from north;
-    speed_m_s surge through the water; yaw_rate_rad_s + clockwise; ground
-    velocity vel_north_m_s, vel_east_m_s (m/s, includes drift).
-    """
-
-    x_m: float
-    y_m: float
-    yaw_rad: float
-    speed_m_s: float = 0.0
-    yaw_rate_rad_s: float = 0.0
-    vel_north_m_s: float = 0.0
-    vel_east_m_s: float = 0.0
-
-
-@dataclass
-class ServerStats:
-    """Counters of what the server received and refused."""
-
-    received: int = 0
-    unknown_type: int = 0
-    not_for_us: int = 0
-    handler_errors: int = 0
-    targets_accepted: int = 0
-    targets_ignored: int = 0
-    targets_dropped: int = 0
-    guided_timeouts: int = 0
-    params_unknown: int = 0
-    params_refused: int = 0
 
 
 class VehicleServer:
@@ -197,10 +166,11 @@ class VehicleServer:
             "SET_POSITION_TARGET_LOCAL_NED": lambda msg, now_s: guided.on_set_position_target_local_ned(
                 self, msg, now_s),
             "REQUEST_DATA_STREAM": self._on_request_data_stream,
-            "PARAM_REQUEST_LIST": lambda msg, now_s: parameters.on_param_request_list(self, msg),
-            "PARAM_REQUEST_READ": lambda msg, now_s: parameters.on_param_request_read(self, msg),
-            "PARAM_SET": lambda msg, now_s: parameters.on_param_set(self, msg),
-            **{name: lambda msg, now_s: mission.on_message(self, msg, now_s) for name in mission.MESSAGES},
+            "PARAM_REQUEST_LIST": lambda msg, now_s: param_protocol.on_param_request_list(self, msg),
+            "PARAM_REQUEST_READ": lambda msg, now_s: param_protocol.on_param_request_read(self, msg),
+            "PARAM_SET": lambda msg, now_s: param_protocol.on_param_set(self, msg),
+            **{name: lambda msg, now_s: mission_protocol.on_message(self, msg, now_s)
+               for name in mission_protocol.MESSAGES},
         }
         self._commands: dict[int, commands.Handler] = dict(commands.COMMANDS)
         self._submodes: dict[Submode, Callable[[float, NavSolution], HullCommand]] = {
@@ -517,7 +487,7 @@ class VehicleServer:
             self._outbox.append(mavlink2.MAVLink_mission_item_reached_message(m.current))
             if m.current < len(m.items):
                 m.current += 1
-                self._outbox.append(mission.mission_current(self, now_s, nav))
+                self._outbox.append(mission_protocol.mission_current(self, now_s, nav))
                 self.mission_changed(now_s)
                 return self._submodes[self.submode](now_s, nav)
             self.statustext(mavlink2.MAV_SEVERITY_INFO, "Mission Complete")
@@ -555,7 +525,7 @@ class VehicleServer:
             self._nav = nav
         out, self._outbox = self._outbox, []
         queue, self._param_queue = self._param_queue[:PARAMS_PER_TICK], self._param_queue[PARAMS_PER_TICK:]
-        out.extend(parameters.param_value(self.table, i) for i in queue)
+        out.extend(param_value(self.table, i) for i in queue)
         for msg_id, interval in self._interval_s.items():
             if interval is None or now_s + _TIME_EPS_S < self._next_due_s[msg_id]:
                 continue

@@ -17,16 +17,15 @@ turns unhealthy below BATTERY_LOW_FRACTION.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim_vehicle import battery, mission, sensors
+from sim_vehicle import battery, mission_protocol, sensors
+from sim_vehicle.context import Autopilot, NavSolution
 from sim_vehicle.link import Message
 from sim_vehicle.modes import AUTOPILOT_MODES, MANUAL_INPUT_MODES, POSITION_MODES, Mode
 
-if TYPE_CHECKING:
-    from sim_vehicle.server import NavSolution, VehicleServer
 
 MAVLINK_VERSION = 3                   # HEARTBEAT.mavlink_version
 GPS_HDOP_CENTI = 80                   # GPS_RAW_INT eph, epv: HDOP / VDOP x 100 of an open-sky fix
@@ -54,7 +53,7 @@ BATTERY = _S.MAV_SYS_STATUS_SENSOR_BATTERY
 GEOFENCE = _S.MAV_SYS_STATUS_GEOFENCE
 SENSORS_PRESENT = SENSORS_ALWAYS | CONTROL_RATE | CONTROL_POSITION | MOTORS | BATTERY
 
-Builder = Callable[["VehicleServer", float, "NavSolution"], Message]
+Builder = Callable[[Autopilot, float, NavSolution], Message]
 
 
 def boot_ms(now_s: float) -> int:
@@ -70,7 +69,7 @@ def heading_cdeg(yaw_rad: float) -> int:
     return int(round(math.degrees(yaw_rad) * 100.0)) % 36000
 
 
-def base_mode(srv: VehicleServer) -> int:
+def base_mode(srv: Autopilot) -> int:
     base: int = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if srv.mode in MANUAL_INPUT_MODES:
         base |= mavlink2.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
@@ -81,7 +80,7 @@ def base_mode(srv: VehicleServer) -> int:
     return base
 
 
-def heartbeat(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def heartbeat(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     # ArduPilot Rover: CRITICAL in a failsafe, STANDBY in HOLD, ACTIVE otherwise.
     if srv.failsafe_triggered:
         status = mavlink2.MAV_STATE_CRITICAL
@@ -94,7 +93,7 @@ def heartbeat(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
         base_mode(srv), int(srv.mode), status, MAVLINK_VERSION)
 
 
-def sensor_bits(srv: VehicleServer) -> tuple[int, int, int]:
+def sensor_bits(srv: Autopilot) -> tuple[int, int, int]:
     """(present, enabled, health) of SYS_STATUS for the current mode, arming and battery."""
     enabled = SENSORS_ALWAYS | BATTERY
     if srv.mode in AUTOPILOT_MODES:
@@ -109,7 +108,7 @@ def sensor_bits(srv: VehicleServer) -> tuple[int, int, int]:
     return SENSORS_PRESENT, enabled, health
 
 
-def sys_status(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def sys_status(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     present, enabled, health = sensor_bits(srv)
     bat = srv.battery
     return mavlink2.MAVLink_sys_status_message(
@@ -119,7 +118,7 @@ def sys_status(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
         0, 0, 0, 0, 0, 0)
 
 
-def battery_status(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def battery_status(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     bat = srv.battery
     cells = [min(int(round(bat.voltage_v * 1000.0)), 65534)] + [65535] * 9       # one pack voltage, rest unused
     return mavlink2.MAVLink_battery_status_message(
@@ -130,21 +129,21 @@ def battery_status(srv: VehicleServer, now_s: float, nav: NavSolution) -> Messag
         time_remaining=0, charge_state=mavlink2.MAV_BATTERY_CHARGE_STATE_OK)
 
 
-def system_time(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def system_time(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     unix_us = int(round((srv.unix_time_at_boot_s + now_s) * 1e6))
     return mavlink2.MAVLink_system_time_message(unix_us, boot_ms(now_s))
 
 
-def attitude(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def attitude(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     return mavlink2.MAVLink_attitude_message(boot_ms(now_s), 0.0, 0.0, nav.yaw_rad, 0.0, 0.0, nav.yaw_rate_rad_s)
 
 
-def local_position_ned(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def local_position_ned(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     return mavlink2.MAVLink_local_position_ned_message(boot_ms(now_s), nav.x_m, nav.y_m, 0.0,
                                                        nav.vel_north_m_s, nav.vel_east_m_s, 0.0)
 
 
-def global_position_int(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def global_position_int(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     lat_deg, lon_deg = srv.origin.to_global(nav.x_m, nav.y_m)
     return mavlink2.MAVLink_global_position_int_message(
         boot_ms(now_s),
@@ -154,7 +153,7 @@ def global_position_int(srv: VehicleServer, now_s: float, nav: NavSolution) -> M
         heading_cdeg(nav.yaw_rad))
 
 
-def gps_raw_int(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def gps_raw_int(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     """The receiver: fix type and satellites of the hull's GNSS preset, course and speed over ground."""
     preset = sensors.GNSS_PRESETS[srv.hull.gnss]
     lat_deg, lon_deg = srv.origin.to_global(nav.x_m, nav.y_m)
@@ -168,7 +167,7 @@ def gps_raw_int(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
         preset.satellites, alt_ellipsoid=0, h_acc=h_acc_mm, v_acc=2 * h_acc_mm, vel_acc=0, hdg_acc=0, yaw=0)
 
 
-def vfr_hud(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def vfr_hud(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     """Throttle: percent of top speed demanded of the motors (0 with the motors off), as ArduPilot's output."""
     ground_m_s = math.hypot(nav.vel_north_m_s, nav.vel_east_m_s)
     throttle_pct = 0 if srv.last_command.motors_off else \
@@ -178,7 +177,7 @@ def vfr_hud(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
                                             min(throttle_pct, 100), srv.origin.alt_m, 0.0)
 
 
-def home_position(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def home_position(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     """Home = the EKF origin, where the vehicle booted (ArduPilot: x, y, z = 0, level quaternion)."""
     return mavlink2.MAVLink_home_position_message(
         int(round(srv.origin.lat_deg * 1e7)), int(round(srv.origin.lon_deg * 1e7)),
@@ -186,7 +185,7 @@ def home_position(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message
         time_usec=int(round((srv.unix_time_at_boot_s + now_s) * 1e6)))
 
 
-def autopilot_version(srv: VehicleServer, now_s: float, nav: NavSolution) -> Message:
+def autopilot_version(srv: Autopilot, now_s: float, nav: NavSolution) -> Message:
     return mavlink2.MAVLink_autopilot_version_message(
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, FLIGHT_CUSTOM_VERSION, bytes(8), bytes(8),
         0, 0, 0x5553_5653_494D_0000 | srv.sysid, uid2=bytes(18))   # uid: "USVSIM" + sysid
@@ -222,7 +221,7 @@ BUILDERS: dict[int, Builder] = {
     mavlink2.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
     mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
-    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: mission.mission_current,
+    mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: mission_protocol.mission_current,
 }
 # Sent only when asked (REQUEST_MESSAGE, GET_HOME_POSITION, REQUEST_AUTOPILOT_CAPABILITIES).
 ON_REQUEST: dict[int, Builder] = {

@@ -90,7 +90,6 @@ def test_flight_ground_station_never_imports_simulator_analysis_launcher_or_cli(
     assert not sorted(m for m in seen if m.split(".")[0] in forbidden)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13: sim_vehicle's server split still imports back (being fixed)")
 def test_no_import_cycle() -> None:
     index: dict[str, int] = {}
     low: dict[str, int] = {}
