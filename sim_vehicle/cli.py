@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, TypeVar
 
 import numpy as np
 import yaml
@@ -37,8 +37,11 @@ from sim_vehicle.link import Link
 from sim_vehicle.params import ParamTable, ServerParams, apply_stored, read_param_file, write_param_file
 from sim_vehicle.server import Home, VehicleServer
 from sim_vehicle.vehicle import SimVehicle, SystemClock, close_all, initial_state, run
+from usv_common.errors import ConfigError, UsvError
+from usv_common.params import build
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 DEFAULT_LINK = "tcpin:127.0.0.1:5760"     # ArduPilot SITL's main port for instance 0
 PORT_STRIDE = 10                          # ports per instance, as ArduPilot SITL
@@ -46,64 +49,26 @@ AUTOPILOT_SECTION = "autopilot"           # config key holding ServerParams over
 _PORTED = re.compile(r"^(?P<scheme>udpin|udpout|udp|udpbcast|tcpin|tcp):(?P<host>[^:]+):(?P<port>\d+)$")
 
 
-class SimVehicleError(Exception):
+class SimVehicleError(UsvError):
     """Base class of errors raised deliberately by sim_vehicle's CLI."""
 
 
-class SimConfigError(SimVehicleError, ValueError):
+class SimConfigError(SimVehicleError, ConfigError):
     """A config file, key or value is refused; carries the file and the dotted key."""
-
-    def __init__(self, source: str, key: str, reason: str) -> None:
-        self.source, self.key, self.reason = source, key, reason
-        super().__init__(f"{source}: {key}: {reason}" if key else f"{source}: {reason}")
 
 
 # ------------------------------------------------------------------ config
-def _range_text(meta: Mapping[str, Any]) -> str:
-    if "choices" in meta:
-        return "one of " + ", ".join(repr(c) for c in meta["choices"])
-    unit = meta.get("unit", "")
-    return f"[{meta['min']}, {meta['max']}]" + (f" {unit}" if unit and unit != "-" else "")
-
-
-def build_params(cls: type, mapping: Any, source: str, section: str = "") -> Any:
-    """``cls`` (a parameter dataclass with unit/min/max or choices metadata) with ``mapping`` applied.
+def build_params(cls: type[T], mapping: Any, source: str, section: str = "") -> T:
+    """``cls`` (a declared parameter group) with ``mapping`` applied, by the project's one checker.
 
     Refuses a non-mapping, an unknown key, a value of the wrong type (number,
     integer, or one of the declared choices) and an out-of-range value with the
     file, the key and the allowed range; then runs cls.check().
     """
-    prefix = f"{section}." if section else ""
-    if mapping is None:
-        mapping = {}
-    if not isinstance(mapping, Mapping):
-        raise SimConfigError(source, section, f"expected a mapping of parameters, got {type(mapping).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    values: dict[str, Any] = {}
-    for key, value in mapping.items():
-        f = fields.get(key)
-        if f is None:
-            raise SimConfigError(source, f"{prefix}{key}", f"unknown key (allowed: {', '.join(sorted(fields))})")
-        allowed = _range_text(f.metadata)
-        if "choices" in f.metadata:
-            if not isinstance(value, str) or value not in f.metadata["choices"]:
-                raise SimConfigError(source, f"{prefix}{key}", f"expected {allowed}, got {value!r}")
-            values[key] = value
-            continue
-        is_int = f.type in ("int", int)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                or (is_int and not isinstance(value, int)):
-            what = "an integer" if is_int else "a finite number"
-            raise SimConfigError(source, f"{prefix}{key}", f"expected {what} in {allowed}, got {value!r}")
-        if not f.metadata["min"] <= value <= f.metadata["max"]:
-            raise SimConfigError(source, f"{prefix}{key}", f"{value!r} is out of range, allowed {allowed}")
-        values[key] = int(value) if is_int else float(value)
-    obj = cls(**values)
     try:
-        obj.check()
-    except ValueError as exc:
-        raise SimConfigError(source, section, str(exc)) from None
-    return obj
+        return build(cls, mapping, source, section)
+    except ConfigError as exc:
+        raise SimConfigError(exc.source, exc.key, exc.reason) from None
 
 
 def load_config(path: str) -> tuple[HullParams, ServerParams]:

@@ -17,25 +17,17 @@ it about 10^5 times a second.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
-_TWO_PI = 2.0 * math.pi
+from usv_common.geometry import clamp, wrap_pi
+from usv_common.params import check_declared, param
+
 # Below this |u| the sinc series 1 - u^2/6 is exact to double precision.
 _SINC_SERIES_BELOW = 1.0e-4
-
-
-def _param(default: Any, unit: str, lo: float | None, hi: float | None, doc: str,
-           choices: tuple[str, ...] | None = None) -> Any:
-    """Declare one parameter: default, unit, inclusive range [lo, hi] (or choices), meaning."""
-    meta: dict[str, Any] = {"unit": unit, "min": lo, "max": hi, "doc": doc}
-    if choices is not None:
-        meta["choices"] = choices
-    return dataclasses.field(default=default, metadata=meta)
 
 
 HULL_MODELS = ("unicycle", "otter")
@@ -56,74 +48,60 @@ class HullParams:
     ``tau_*`` then do not apply, the limits ``max_*`` cap the targets.
     """
 
-    model: str = _param("unicycle", "-", None, None,
+    model: str = param("unicycle", "-", None, None,
                         "hull dynamics: eq. (1) unicycle with lags, or the 3-DOF Otter (Fossen 2021)",
                         choices=HULL_MODELS)
 
-    max_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "largest forward (surge) speed through the water")
-    max_yaw_rate_rad_s: float = _param(0.5, "rad/s", 0.01, 5.0, "largest turn rate, either direction")
-    max_accel_m_s2: float = _param(0.5, "m/s^2", 0.01, 1.0e6, "largest rate of increase of surge speed")
-    max_decel_m_s2: float = _param(1.0, "m/s^2", 0.01, 1.0e6, "largest rate of decrease of surge speed")
-    max_yaw_accel_rad_s2: float = _param(1.0, "rad/s^2", 0.01, 1.0e6, "largest rate of change of turn rate")
-    tau_speed_s: float = _param(0.5, "s", 0.0, 30.0, "time constant of the surge-speed lag; 0 = no lag")
-    tau_yaw_rate_s: float = _param(0.3, "s", 0.0, 30.0, "time constant of the turn-rate lag; 0 = no lag")
-    current_north_m_s: float = _param(0.0, "m/s", -5.0, 5.0, "water current, north component (drifts the hull)")
-    current_east_m_s: float = _param(0.0, "m/s", -5.0, 5.0, "water current, east component (drifts the hull)")
-    wind_drift_north_m_s: float = _param(0.0, "m/s", -5.0, 5.0, "leeway drift by wind, north component")
-    wind_drift_east_m_s: float = _param(0.0, "m/s", -5.0, 5.0, "leeway drift by wind, east component")
-    current_variation_m_s: float = _param(0.0, "m/s", 0.0, 2.0,
+    max_speed_m_s: float = param(2.0, "m/s", 0.1, 20.0, "largest forward (surge) speed through the water")
+    max_yaw_rate_rad_s: float = param(0.5, "rad/s", 0.01, 5.0, "largest turn rate, either direction")
+    max_accel_m_s2: float = param(0.5, "m/s^2", 0.01, 1.0e6, "largest rate of increase of surge speed")
+    max_decel_m_s2: float = param(1.0, "m/s^2", 0.01, 1.0e6, "largest rate of decrease of surge speed")
+    max_yaw_accel_rad_s2: float = param(1.0, "rad/s^2", 0.01, 1.0e6, "largest rate of change of turn rate")
+    tau_speed_s: float = param(0.5, "s", 0.0, 30.0, "time constant of the surge-speed lag; 0 = no lag")
+    tau_yaw_rate_s: float = param(0.3, "s", 0.0, 30.0, "time constant of the turn-rate lag; 0 = no lag")
+    current_north_m_s: float = param(0.0, "m/s", -5.0, 5.0, "water current, north component (drifts the hull)")
+    current_east_m_s: float = param(0.0, "m/s", -5.0, 5.0, "water current, east component (drifts the hull)")
+    wind_drift_north_m_s: float = param(0.0, "m/s", -5.0, 5.0, "leeway drift by wind, north component")
+    wind_drift_east_m_s: float = param(0.0, "m/s", -5.0, 5.0, "leeway drift by wind, east component")
+    current_variation_m_s: float = param(0.0, "m/s", 0.0, 2.0,
                                           "bound of the slowly varying part of the current; 0 = constant")
-    current_correlation_s: float = _param(600.0, "s", 1.0, 36000.0,
+    current_correlation_s: float = param(600.0, "s", 1.0, 36000.0,
                                           "correlation time of the current's random walk")
-    current_seed: int = _param(0, "-", 0, _SEED_MAX,
+    current_seed: int = param(0, "-", 0, _SEED_MAX,
                                "seed of the current's random walk (the same water for every hull)")
-    gnss: str = _param("ideal", "-", None, None,
+    gnss: str = param("ideal", "-", None, None,
                        "GNSS receiver: white noise + Gauss-Markov bias per receiver (sim_vehicle.sensors)",
                        choices=GNSS_RECEIVERS)
-    compass: str = _param("ideal", "-", None, None,
+    compass: str = param("ideal", "-", None, None,
                           "heading sensor: noise + slowly varying bias (sim_vehicle.sensors)",
                           choices=COMPASSES)
-    atc_speed_p: float = _param(1.0, "1/(m/s)", 0.0, 10.0, "otter: ATC_SPEED_P, throttle per m/s of speed error")
-    atc_speed_i: float = _param(0.2, "1/m", 0.0, 10.0, "otter: ATC_SPEED_I, throttle per m of integrated error")
-    atc_speed_imax: float = _param(1.0, "-", 0.0, 1.0, "otter: ATC_SPEED_IMAX, largest integrator throttle")
-    cruise_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "otter: CRUISE_SPEED, speed of the feedforward")
-    cruise_throttle: float = _param(0.65, "-", 0.0, 1.0,
+    atc_speed_p: float = param(1.0, "1/(m/s)", 0.0, 10.0, "otter: ATC_SPEED_P, throttle per m/s of speed error")
+    atc_speed_i: float = param(0.2, "1/m", 0.0, 10.0, "otter: ATC_SPEED_I, throttle per m of integrated error")
+    atc_speed_imax: float = param(1.0, "-", 0.0, 1.0, "otter: ATC_SPEED_IMAX, largest integrator throttle")
+    cruise_speed_m_s: float = param(2.0, "m/s", 0.1, 20.0, "otter: CRUISE_SPEED, speed of the feedforward")
+    cruise_throttle: float = param(0.65, "-", 0.0, 1.0,
                                     "otter: CRUISE_THROTTLE, throttle that gives CRUISE_SPEED")
-    atc_str_rat_p: float = _param(2.0, "1/(rad/s)", 0.0, 10.0, "otter: ATC_STR_RAT_P, steering per rad/s of error")
-    atc_str_rat_i: float = _param(1.0, "1/rad", 0.0, 10.0, "otter: ATC_STR_RAT_I, steering per rad of integrated error")
-    atc_str_rat_ff: float = _param(1.5, "1/(rad/s)", 0.0, 10.0, "otter: ATC_STR_RAT_FF, steering per rad/s of target")
-    atc_str_rat_imax: float = _param(1.0, "-", 0.0, 1.0, "otter: ATC_STR_RAT_IMAX, largest integrator steering")
-    mot_thst_asym: float = _param(1.0, "-", 1.0, 10.0,
+    atc_str_rat_p: float = param(2.0, "1/(rad/s)", 0.0, 10.0, "otter: ATC_STR_RAT_P, steering per rad/s of error")
+    atc_str_rat_i: float = param(1.0, "1/rad", 0.0, 10.0, "otter: ATC_STR_RAT_I, steering per rad of integrated error")
+    atc_str_rat_ff: float = param(1.5, "1/(rad/s)", 0.0, 10.0, "otter: ATC_STR_RAT_FF, steering per rad/s of target")
+    atc_str_rat_imax: float = param(1.0, "-", 0.0, 1.0, "otter: ATC_STR_RAT_IMAX, largest integrator steering")
+    mot_thst_asym: float = param(1.0, "-", 1.0, 10.0,
                                   "otter: MOT_THST_ASYM, ahead over astern thrust of the motors (the Otter's "
                                   "bollard pulls give 1.79); 1 = symmetric, ArduPilot's default")
-    position_noise_m: float = _param(0.0, "m", 0.0, 50.0,
+    position_noise_m: float = param(0.0, "m", 0.0, 50.0,
                                      "std dev of reported position noise per axis (measurement only)")
-    heading_noise_rad: float = _param(0.0, "rad", 0.0, 1.0, "std dev of reported heading noise (measurement only)")
-    hull_radius_m: float = _param(0.5, "m", 0.05, 50.0, "radius of the circle that bounds the hull")
+    heading_noise_rad: float = param(0.0, "rad", 0.0, 1.0, "std dev of reported heading noise (measurement only)")
+    hull_radius_m: float = param(0.5, "m", 0.05, 50.0, "radius of the circle that bounds the hull")
 
     def check(self) -> None:
-        """Refuse a parameter set the model cannot run; raise ValueError naming the field.
+        """Refuse a parameter set the model cannot run; raise ValueError (ParamError) naming the field.
 
         Checks each field against its declared range (so a set built in code is
         held to the same rules as one loaded from YAML), then the cross-field rule:
         the total drift (current + wind) must stay below the top speed, or the
         hull could never hold station or make headway against it.
         """
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
-            choices = f.metadata.get("choices")
-            if choices is not None:
-                if value not in choices:
-                    raise ValueError(f"HullParams.{f.name}: unknown {f.name} {value!r}, expected one of "
-                                     + ", ".join(repr(c) for c in choices))
-                continue
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ValueError(f"HullParams.{f.name}: expected a finite number, got {value!r}")
-            if f.type in ("int", int) and value != int(value):
-                raise ValueError(f"HullParams.{f.name}: expected an integer, got {value!r}")
-            if not lo <= value <= hi:
-                raise ValueError(f"HullParams.{f.name}: {value!r} is out of range, allowed [{lo}, {hi}] {unit}")
+        check_declared(self)
         # The worst drift: the mean current at the far edge of its random walk, plus the wind.
         drift_m_s = math.hypot(self.current_north_m_s + self.wind_drift_north_m_s,
                                self.current_east_m_s + self.wind_drift_east_m_s) + self.current_variation_m_s
@@ -152,18 +130,6 @@ class HullCommand:
     speed_m_s: float
     yaw_rate_rad_s: float
     motors_off: bool = False   # HOLD / disarmed: no thrust at all (the otter's PI loops are bypassed)
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.fmod(angle_rad + math.pi, _TWO_PI)
-    if a <= 0.0:
-        a += _TWO_PI
-    return a - math.pi
-
-
-def _clamp(value: float, lo: float, hi: float) -> float:
-    return lo if value < lo else hi if value > hi else value
 
 
 def _lagged(x0: float, target: float, tau_s: float, rate_up: float, rate_down: float,
@@ -213,8 +179,8 @@ def step(state: HullState, cmd: HullCommand, params: HullParams, dt_s: float,
     v_cmd, w_cmd = cmd.speed_m_s, cmd.yaw_rate_rad_s
     if cmd.motors_off or not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
         v_cmd = w_cmd = 0.0
-    v_cmd = _clamp(v_cmd, 0.0, params.max_speed_m_s)
-    w_cmd = _clamp(w_cmd, -params.max_yaw_rate_rad_s, params.max_yaw_rate_rad_s)
+    v_cmd = clamp(v_cmd, 0.0, params.max_speed_m_s)
+    w_cmd = clamp(w_cmd, -params.max_yaw_rate_rad_s, params.max_yaw_rate_rad_s)
 
     v1, v_mean = _lagged(state.speed_m_s, v_cmd, params.tau_speed_s,
                          params.max_accel_m_s2, params.max_decel_m_s2, dt_s)

@@ -30,13 +30,14 @@ import logging
 import math
 import os
 import struct
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sim_vehicle.hull import HullParams
+from usv_common.params import check_declared, param
 
 log = logging.getLogger(__name__)
 
@@ -44,55 +45,42 @@ PARAM_ID_LEN = 16                    # chars of PARAM_VALUE.param_id
 SYSID_THISMAV = "SYSID_THISMAV"
 
 
-def _param(default: float, unit: str, lo: float, hi: float, doc: str) -> Any:
-    """Declare one parameter: default, unit, inclusive range [lo, hi], meaning."""
-    return field(default=default, metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
-
-
 @dataclass(frozen=True)
 class ServerParams:
     """Autopilot parameters of the simulated vessel (ArduPilot names in the docs)."""
 
-    guid_timeout_s: float = _param(3.0, "s", 0.1, 60.0,
+    guid_timeout_s: float = param(3.0, "s", 0.1, 60.0,
                                    "GUID_TIMEOUT: stop when speed/turn targets stop for this long")
-    loit_radius_m: float = _param(2.0, "m", 0.0, 100.0, "LOIT_RADIUS: loiter holds station within this")
-    loiter_speed_gain_1_s: float = _param(0.5, "1/s", 0.01, 10.0,
+    loit_radius_m: float = param(2.0, "m", 0.0, 100.0, "LOIT_RADIUS: loiter holds station within this")
+    loiter_speed_gain_1_s: float = param(0.5, "1/s", 0.01, 10.0,
                                           "LOIT_SPEED_GAIN: loiter speed per metre outside the radius")
-    wp_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "WP_SPEED: cap on guided speed targets and waypoint speed")
-    wp_radius_m: float = _param(2.0, "m", 0.1, 100.0,
+    wp_speed_m_s: float = param(2.0, "m/s", 0.1, 20.0, "WP_SPEED: cap on guided speed targets and waypoint speed")
+    wp_radius_m: float = param(2.0, "m", 0.1, 100.0,
                                 "WP_RADIUS: a position target is reached within this distance")
-    rtl_speed_m_s: float = _param(0.0, "m/s", 0.0, 20.0, "RTL_SPEED: speed home in RTL; 0 = WP_SPEED")
-    mis_done_behave: int = _param(0, "-", 0, 1, "MIS_DONE_BEHAVE: at the end of an AUTO mission 0 hold, 1 loiter")
-    heading_gain_1_s: float = _param(1.5, "1/s", 0.05, 20.0,
+    rtl_speed_m_s: float = param(0.0, "m/s", 0.0, 20.0, "RTL_SPEED: speed home in RTL; 0 = WP_SPEED")
+    mis_done_behave: int = param(0, "-", 0, 1, "MIS_DONE_BEHAVE: at the end of an AUTO mission 0 hold, 1 loiter")
+    heading_gain_1_s: float = param(1.5, "1/s", 0.05, 20.0,
                                      "ATC_STR_ANG_P: turn rate per radian of heading error")
-    fs_gcs_enable: int = _param(0, "-", 0, 2, "FS_GCS_ENABLE: 0 off, 1 on, 2 on but AUTO continues")
-    fs_gcs_timeout_s: float = _param(5.0, "s", 2.0, 120.0,
+    fs_gcs_enable: int = param(0, "-", 0, 2, "FS_GCS_ENABLE: 0 off, 1 on, 2 on but AUTO continues")
+    fs_gcs_timeout_s: float = param(5.0, "s", 2.0, 120.0,
                                      "FS_GCS_TIMEOUT: no heartbeat from SYSID_MYGCS for this long is a GCS loss")
-    fs_timeout_s: float = _param(1.5, "s", 1.0, 100.0,
+    fs_timeout_s: float = param(1.5, "s", 1.0, 100.0,
                                  "FS_TIMEOUT: a failsafe condition must persist this long before FS_ACTION")
-    fs_action: int = _param(2, "-", 0, 6, "FS_ACTION: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL or RTL, "
+    fs_action: int = param(2, "-", 0, 6, "FS_ACTION: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL or RTL, "
                                           "4 SmartRTL or HOLD, 5 disarm, 6 LOITER or HOLD")
-    sysid_mygcs: int = _param(255, "-", 1, 255, "SYSID_MYGCS: the GCS whose heartbeats keep the GCS failsafe off")
-    batt_capacity_mah: int = _param(10000, "mAh", 1, 1000000, "BATT_CAPACITY: battery capacity")
-    battery_voltage_v: float = _param(12.6, "V", 0.0, 60.0, "SIM_BATT_VOLTAGE: voltage of the full battery at rest")
-    batt_max_current_a: float = _param(20.0, "A", 0.0, 500.0,
+    sysid_mygcs: int = param(255, "-", 1, 255, "SYSID_MYGCS: the GCS whose heartbeats keep the GCS failsafe off")
+    batt_capacity_mah: int = param(10000, "mAh", 1, 1000000, "BATT_CAPACITY: battery capacity")
+    battery_voltage_v: float = param(12.6, "V", 0.0, 60.0, "SIM_BATT_VOLTAGE: voltage of the full battery at rest")
+    batt_max_current_a: float = param(20.0, "A", 0.0, 500.0,
                                        "SIM_BATT_MAX_A: motor current at full thrust (idle draw comes on top)")
-    batt_resistance_ohm: float = _param(0.05, "Ohm", 0.0, 1.0, "SIM_BATT_RES: internal resistance (voltage sag)")
-    stream_rate_hz: float = _param(1.0, "Hz", 0.05, 50.0,
+    batt_resistance_ohm: float = param(0.05, "Ohm", 0.0, 1.0, "SIM_BATT_RES: internal resistance (voltage sag)")
+    stream_rate_hz: float = param(1.0, "Hz", 0.05, 50.0,
                                    "default rate of each telemetry message (ArduPilot SRn_* groups)")
-    sim_rate_hz: float = _param(50.0, "Hz", 5.0, 1000.0, "physics and autopilot rate, in simulated time")
+    sim_rate_hz: float = param(50.0, "Hz", 5.0, 1000.0, "physics and autopilot rate, in simulated time")
 
     def check(self) -> None:
-        """Raise ValueError naming the field when a value is non-finite or out of range."""
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ValueError(f"ServerParams.{f.name}: expected a finite number, got {value!r}")
-            if f.type in ("int", int) and value != int(value):
-                raise ValueError(f"ServerParams.{f.name}: expected an integer, got {value!r}")
-            if not lo <= value <= hi:
-                raise ValueError(f"ServerParams.{f.name}: {value!r} is out of range, allowed [{lo}, {hi}] {unit}")
+        """Raise ValueError (ParamError) naming the field when a value does not fit its declaration."""
+        check_declared(self)
 
 
 @dataclass(frozen=True)

@@ -441,7 +441,7 @@ def test_link_counts_garbage_and_keeps_parsing() -> None:
     ("", None),
     ("max_sped_m_s: 3.0\n", r"cfg\.yaml: max_sped_m_s: unknown key"),
     ("max_speed_m_s: 99\n", r"max_speed_m_s: 99 is out of range, allowed \[0\.1, 20\.0\] m/s"),
-    ("tau_speed_s: fast\n", r"tau_speed_s: expected a finite number"),
+    ("tau_speed_s: fast\n", r"tau_speed_s: expected a number in \[0\.0, 30\.0\] s, got 'fast'"),
     ("autopilot:\n  guid_timeout_s: 0\n", r"autopilot\.guid_timeout_s: 0 is out of range"),
     ("current_north_m_s: 1.5\nwind_drift_north_m_s: 0.6\n", r"total drift"),
     ("- 1\n- 2\n", r"expected a mapping"),

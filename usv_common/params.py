@@ -7,20 +7,28 @@ of PX4's ``module.yaml``.  :func:`param` builds such a field.  The loader
 out-of-range values with the file, the key and the allowed range, and
 returns the frozen group.
 
-The same metadata convention is used by ``sim_vehicle`` (which may not import
-this package) so one loader validates every group.
+:func:`judge` is the one rule (type, finiteness, range, choices) behind the
+YAML loader, :func:`check_declared` (a group built in code, e.g.
+``HullParams.check``) and sim_vehicle's loader: every group of every role is
+held to it, so a value means the same and is refused with the same words
+wherever it comes from.
 """
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import reprlib
 import typing
 from typing import Any, Mapping, TypeVar
 
-from usv_common.errors import ConfigError
+from usv_common.errors import ConfigError, UsvError
 
 T = TypeVar("T")
+
+
+class ParamError(UsvError, ValueError):
+    """A parameter group built in code holds a value its declaration does not allow."""
 
 
 def param(
@@ -38,6 +46,7 @@ def param(
     return dataclasses.field(default=default, metadata=meta)
 
 
+@functools.lru_cache(maxsize=None)
 def _field_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
@@ -57,38 +66,61 @@ def _range_text(meta: Mapping[str, Any]) -> str:
     return "any value"
 
 
-def check_value(cls: type, name: str, value: Any, source: str, key: str) -> Any:
-    """Check one value against the declaration of ``cls.name``; return it coerced."""
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    f = fields[name]
-    meta = f.metadata
-    typ = _field_types(cls)[name]
+def judge(typ: Any, meta: Mapping[str, Any], value: Any) -> tuple[Any, str | None]:
+    """The one rule of a declared parameter: (value coerced, None) when it fits, else (value, why not).
+
+    ``typ`` is the field's type (bool, int, float or str), ``meta`` its :func:`param` metadata.  A refusal
+    quotes the value as given (``99``, not the coerced ``99.0``).
+    """
+    given = value
     if typ is bool:
         if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected true or false, got {brief(value)}")
-        return value
+            return value, f"expected true or false, got {brief(value)}"
+        return value, None
     if typ is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected an integer in {_range_text(meta)}, got {brief(value)}")
+            return value, f"expected an integer in {_range_text(meta)}, got {brief(value)}"
     elif typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(source, key, f"expected a number in {_range_text(meta)}, got {brief(value)}")
+            return value, f"expected a number in {_range_text(meta)}, got {brief(value)}"
         value = float(value)
         if not math.isfinite(value):
-            raise ConfigError(source, key, f"expected a finite number in {_range_text(meta)}, got {brief(value)}")
+            return value, f"expected a finite number in {_range_text(meta)}, got {brief(value)}"
     elif typ is str:
         if not isinstance(value, str):
-            raise ConfigError(source, key, f"expected a string ({_range_text(meta)}), got {brief(value)}")
+            return value, f"expected a string ({_range_text(meta)}), got {brief(value)}"
         choices = meta.get("choices")
         if choices is not None and value not in choices:
-            raise ConfigError(source, key, f"expected {_range_text(meta)}, got {brief(value)}")
-        return value
+            return value, f"expected {_range_text(meta)}, got {brief(value)}"
+        return value, None
     else:  # pragma: no cover - declarations are ours
-        raise TypeError(f"{cls.__name__}.{name}: unsupported parameter type {typ!r}")
+        raise TypeError(f"unsupported parameter type {typ!r}")
     lo, hi = meta.get("min"), meta.get("max")
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise ConfigError(source, key, f"{brief(value)} is out of range, allowed {_range_text(meta)}")
+        return value, f"{brief(given)} is out of range, allowed {_range_text(meta)}"
+    return value, None
+
+
+def check_value(cls: type, name: str, value: Any, source: str, key: str) -> Any:
+    """Check one value against the declaration of ``cls.name``; return it coerced (ConfigError if refused)."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    value, why = judge(_field_types(cls)[name], f.metadata, value)
+    if why is not None:
+        raise ConfigError(source, key, why)
     return value
+
+
+def check_declared(obj: Any) -> None:
+    """Hold a group built in code to the rules of one loaded from YAML: every field against its declaration.
+
+    Raises ParamError naming ``Class.field``, the value and the allowed range.
+    """
+    cls = type(obj)
+    types = _field_types(cls)
+    for f in dataclasses.fields(obj):
+        _, why = judge(types[f.name], f.metadata, getattr(obj, f.name))
+        if why is not None:
+            raise ParamError(f"{cls.__name__}.{f.name}: {why}")
 
 
 def build(cls: type[T], mapping: Mapping[str, Any] | None, source: str = "<defaults>",
