@@ -36,7 +36,8 @@ from sim_vehicle.hull import HullParams
 from sim_vehicle.link import Link
 from sim_vehicle.params import ParamTable, ServerParams, apply_stored, read_param_file, write_param_file
 from sim_vehicle.server import Home, VehicleServer
-from sim_vehicle.vehicle import SimVehicle, SystemClock, close_all, initial_state, run
+from sim_vehicle.vehicle import SimVehicle, close_all, initial_state, run
+from usv_common.clock import MonotonicClock
 from usv_common.errors import ConfigError, UsvError
 from usv_common.params import build
 
@@ -288,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             vehicles.append(SimVehicle(server, table.hull, link, rng, initial_state(spec.home)))
             print(f"usv-sim instance {spec.instance} sysid {table.sysid} link {link.address}", flush=True)
         stats = run(vehicles, sim_rate_hz=autopilot.sim_rate_hz, speedup=args.speedup,
-                    duration_s=args.duration, clock=SystemClock(), should_stop=stop)
+                    duration_s=args.duration, clock=MonotonicClock(), should_stop=stop)
     except OSError as exc:
         log.error("cannot open link: %s", exc)
         return 1

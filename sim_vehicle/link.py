@@ -1,4 +1,4 @@
-"""One MAVLink 2 connection of the simulated vehicle, and rate-limited warnings.
+"""One MAVLink 2 connection of the simulated vehicle.
 
 :class:`Link` wraps a pymavlink connection (any connection string), forced to
 MAVLink 2 without touching pymavlink's module globals; malformed bytes are
@@ -7,7 +7,6 @@ counted, never raised.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass
 from typing import Callable, TypeAlias
@@ -15,33 +14,13 @@ from typing import Callable, TypeAlias
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from usv_common.ratelimit import RateLimitedLog
+
 log = logging.getLogger(__name__)
 
 Message: TypeAlias = mavlink2.MAVLink_message
 COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1  # 1, as ArduPilot's autopilot
 WARN_INTERVAL_S = 5.0                 # between repeats of one warning (s of the caller's clock)
-
-
-class RateLimitedWarning:
-    """Log a warning at most once per interval of the caller's clock, counting what was held back.
-
-    A flood of bad packets or setpoints must not become a flood of log lines.
-    """
-
-    def __init__(self, interval_s: float, logger: logging.Logger = log) -> None:
-        self._interval_s = interval_s
-        self._log = logger
-        self._last_s = -math.inf
-        self._held = 0
-
-    def warn(self, now_s: float, fmt: str, *args: object, exc_info: bool = False) -> None:
-        if now_s - self._last_s < self._interval_s:
-            self._held += 1
-            return
-        suffix = f" ({self._held} more since last report)" if self._held else ""
-        self._log.warning(fmt + suffix, *args, exc_info=exc_info)
-        self._last_s, self._held = now_s, 0
-
 
 
 @dataclass
@@ -70,7 +49,7 @@ class Link:
         self.connection = connection
         self.stats = LinkStats()
         self._monotonic = monotonic
-        self._warn_bad = RateLimitedWarning(WARN_INTERVAL_S)
+        self._warn_bad = RateLimitedLog(log, WARN_INTERVAL_S)
         conn = mavutil.mavlink_connection(connection, source_system=sysid, source_component=compid)
         conn.mav = mavlink2.MAVLink(conn, srcSystem=sysid, srcComponent=compid)
         conn.mav.robust_parsing = True  # bad bytes come back as BAD_DATA, not exceptions
@@ -100,7 +79,7 @@ class Link:
                 data = self._conn.recv(65536)
             except OSError as exc:
                 self.stats.io_errors += 1
-                self._warn_bad.warn(self._monotonic(), "%s: receive failed: %s", self.connection, exc)
+                self._warn_bad.warn(self._monotonic(), "recv", "%s: receive failed: %s", self.connection, exc)
                 break
             if not data:
                 if isinstance(data, bytes) and isinstance(self._conn, mavutil.mavtcpin):
@@ -110,7 +89,7 @@ class Link:
                 msgs = self._conn.mav.parse_buffer(data) or []
             except Exception as exc:  # the parser must never take the vehicle down
                 self.stats.bad_packets += 1
-                self._warn_bad.warn(self._monotonic(), "%s: parser error %r", self.connection, exc)
+                self._warn_bad.warn(self._monotonic(), "parser", "%s: parser error %r", self.connection, exc)
                 msgs = []
                 self._reset_parser()
             if self._datagrams:
@@ -119,7 +98,7 @@ class Link:
                 mtype = msg.get_type()
                 if mtype == "BAD_DATA":
                     self.stats.bad_packets += 1
-                    self._warn_bad.warn(self._monotonic(), "%s: bad data (%s)", self.connection,
+                    self._warn_bad.warn(self._monotonic(), "bad", "%s: bad data (%s)", self.connection,
                                         getattr(msg, "reason", "?"))
                 elif mtype.startswith("UNKNOWN_"):
                     self.stats.unknown_ids += 1
@@ -151,7 +130,7 @@ class Link:
             self.stats.packets_out += 1
         except OSError as exc:
             self.stats.io_errors += 1
-            self._warn_bad.warn(self._monotonic(), "%s: send failed: %s", self.connection, exc)
+            self._warn_bad.warn(self._monotonic(), "send", "%s: send failed: %s", self.connection, exc)
 
     def close(self) -> None:
         self._conn.close()

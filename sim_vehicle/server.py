@@ -68,10 +68,11 @@ from sim_vehicle.commands import CommandArgs
 from sim_vehicle.context import NavSolution, ServerStats
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
-from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message, RateLimitedWarning
+from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message
 from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, GcsFailsafe, Mode,
                                Submode, gcs_failsafe_step)
 from sim_vehicle.params import ParamTable, ServerParams, param_value
+from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
@@ -142,7 +143,7 @@ class VehicleServer:
         self.mission = mission.Mission(mission.Waypoint(round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7)))
         self.unix_time_at_boot_s = unix_time_at_boot_s
         self.stats = ServerStats()
-        self._warn = RateLimitedWarning(WARN_INTERVAL_S, log)
+        self._warn = RateLimitedLog(log, WARN_INTERVAL_S)
         self.mode = INITIAL_MODE
         self.armed = False
         self.submode = Submode.STOP
@@ -197,7 +198,7 @@ class VehicleServer:
             handler(msg, now_s)
         except Exception:  # one bad message must not stop the vehicle
             self.stats.handler_errors += 1
-            self._warn.warn(now_s, "sysid %d: handler for %s failed", self.sysid, msg.get_type(), exc_info=True)
+            self._warn.warn(now_s, "handler", "sysid %d: handler for %s failed", self.sysid, msg.get_type(), exc_info=True)
 
     def for_us(self, target_system: int, target_component: int | None = None) -> bool:
         """MAVLink routing: act on messages addressed to us or broadcast (0)."""
@@ -236,7 +237,7 @@ class VehicleServer:
                 result = handler(self, args, now_s)
             except Exception:  # answer FAILED rather than leave the sender waiting
                 self.stats.handler_errors += 1
-                self._warn.warn(now_s, "sysid %d: command %d failed", self.sysid, args.command, exc_info=True)
+                self._warn.warn(now_s, "command", "sysid %d: command %d failed", self.sysid, args.command, exc_info=True)
                 result = RESULT_FAILED
         self._ack(args.command, result, args.source_system, args.source_component)
 
@@ -379,8 +380,8 @@ class VehicleServer:
         return self._nav
 
     def warn(self, now_s: float, fmt: str, *args: object) -> None:
-        """A rate-limited warning (a flood of bad input must not flood the log)."""
-        self._warn.warn(now_s, fmt, *args)
+        """A rate-limited warning, limited per format (a flood of bad input must not flood the log)."""
+        self._warn.warn(now_s, fmt, fmt, *args)
 
     def set_destination(self, frame: int, x_m: float, y_m: float, nav: NavSolution) -> None:
         if frame == mavlink2.MAV_FRAME_LOCAL_NED:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from dataclasses import dataclass
 from typing import Callable, Iterable, Protocol, Sequence
 
@@ -18,6 +17,7 @@ from sim_vehicle import plant, sensors, water
 from sim_vehicle.hull import HullParams, HullState, observe, wrap_pi
 from sim_vehicle.link import Link, Message
 from sim_vehicle.server import Home, NavSolution, VehicleServer, _TIME_EPS_S
+from usv_common.clock import Clock
 
 log = logging.getLogger(__name__)
 
@@ -88,23 +88,6 @@ class SimVehicle:
 
 
 # ===================================================================== loop
-class WallClock(Protocol):
-    """The injected real-time clock of the loop."""
-
-    def monotonic(self) -> float: ...
-    def sleep(self, seconds: float) -> None: ...
-
-
-class SystemClock:
-    """time.monotonic and time.sleep."""
-
-    def monotonic(self) -> float:
-        return time.monotonic()
-
-    def sleep(self, seconds: float) -> None:
-        time.sleep(seconds)
-
-
 @dataclass
 class LoopStats:
     """How well the loop kept its schedule."""
@@ -119,13 +102,14 @@ RESYNC_AFTER_S = 1.0             # wall seconds behind schedule before giving up
 
 
 def run(vehicles: Sequence[SimVehicle], *, sim_rate_hz: float, speedup: float, duration_s: float,
-        clock: WallClock, should_stop: Callable[[], bool] = lambda: False) -> LoopStats:
+        clock: Clock, should_stop: Callable[[], bool] = lambda: False) -> LoopStats:
     """Tick every vehicle at sim_rate_hz of simulated time until duration_s (0 = forever).
 
     Simulated time is tick count / sim_rate_hz, so it never drifts; tick k is
     due at wall time t0 + k / (sim_rate_hz * speedup).  A late tick runs at
     once (catching up); more than RESYNC_AFTER_S behind, the schedule is
-    re-anchored and simulated time slows down rather than bursting.
+    re-anchored and simulated time slows down rather than bursting.  ``clock`` is a real-time
+    (monotonic) clock, e.g. usv_common.clock.MonotonicClock: the speed-up is applied here.
     """
     if not (sim_rate_hz > 0.0 and math.isfinite(sim_rate_hz)):
         raise ValueError(f"run: sim_rate_hz must be finite and > 0, got {sim_rate_hz!r}")
@@ -134,7 +118,7 @@ def run(vehicles: Sequence[SimVehicle], *, sim_rate_hz: float, speedup: float, d
     dt_s = 1.0 / sim_rate_hz
     wall_dt_s = dt_s / speedup
     stats = LoopStats()
-    t0 = clock.monotonic()
+    t0 = clock.now()
     k = 0
     while not should_stop():
         now_s = k * dt_s
@@ -144,7 +128,7 @@ def run(vehicles: Sequence[SimVehicle], *, sim_rate_hz: float, speedup: float, d
             vehicle.tick(now_s, dt_s)
         k += 1
         stats.ticks = k
-        delay_s = t0 + k * wall_dt_s - clock.monotonic()
+        delay_s = t0 + k * wall_dt_s - clock.now()
         if delay_s > 0.0:
             clock.sleep(delay_s)
             continue
@@ -152,7 +136,7 @@ def run(vehicles: Sequence[SimVehicle], *, sim_rate_hz: float, speedup: float, d
         stats.max_lateness_s = max(stats.max_lateness_s, lateness_s)
         if lateness_s > RESYNC_AFTER_S:
             stats.resyncs += 1
-            t0 = clock.monotonic() - k * wall_dt_s
+            t0 = clock.now() - k * wall_dt_s
         elif lateness_s > wall_dt_s:
             stats.late_ticks += 1
     return stats
