@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sim_vehicle.hull import HullCommand, wrap_pi
+from sim_vehicle.hull import HullCommand
+from usv_common.geometry import wrap_pi
 
 STOP = HullCommand(0.0, 0.0)          # speed and turn-rate targets of zero
 # Loiter within LOIT_RADIUS: a resting hull starts back at this fraction of the radius (it overshoots by

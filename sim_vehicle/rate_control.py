@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+from usv_common.geometry import clamp
+
 
 class RateState(NamedTuple):
     """Slewed targets and integrator outputs of the two loops (a NamedTuple: cheap to build)."""
@@ -33,24 +35,20 @@ class RateState(NamedTuple):
     steer_i: float = 0.0          # steering from the turn-rate integrator
 
 
-def _clamp(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x
-
-
 def _slew(current: float, target: float, up: float, down: float, dt_s: float) -> float:
     """Move current toward target at most up*dt (away from zero) or down*dt (toward zero)."""
     step_up = up * dt_s if abs(target) > abs(current) else down * dt_s
-    return _clamp(target, current - step_up, current + step_up)
+    return clamp(target, current - step_up, current + step_up)
 
 
 def _pi(error: float, ff: float, p: float, i: float, imax: float, integ: float, dt_s: float) -> tuple[float, float]:
     """One PI update with feedforward: (output clamped to [-1, 1], new integrator)."""
-    trial = _clamp(integ + i * error * dt_s, -imax, imax)
+    trial = clamp(integ + i * error * dt_s, -imax, imax)
     out = ff + p * error + trial
     if (out > 1.0 and error > 0.0) or (out < -1.0 and error < 0.0):
         trial = integ                 # anti-windup: do not push further into saturation
         out = ff + p * error + trial
-    return _clamp(out, -1.0, 1.0), trial
+    return clamp(out, -1.0, 1.0), trial
 
 
 def update(state: RateState, speed_target_m_s: float, rate_target_rad_s: float, speed_m_s: float,
@@ -59,8 +57,8 @@ def update(state: RateState, speed_target_m_s: float, rate_target_rad_s: float, 
 
     ``params`` is a HullParams (max_*, atc_*, cruise_*).
     """
-    v_t = _clamp(speed_target_m_s, -params.max_speed_m_s, params.max_speed_m_s)
-    w_t = _clamp(rate_target_rad_s, -params.max_yaw_rate_rad_s, params.max_yaw_rate_rad_s)
+    v_t = clamp(speed_target_m_s, -params.max_speed_m_s, params.max_speed_m_s)
+    w_t = clamp(rate_target_rad_s, -params.max_yaw_rate_rad_s, params.max_yaw_rate_rad_s)
     v_t = _slew(state.speed_target_m_s, v_t, params.max_accel_m_s2, params.max_decel_m_s2, dt_s)
     w_t = _slew(state.rate_target_rad_s, w_t, params.max_yaw_accel_rad_s2, params.max_yaw_accel_rad_s2, dt_s)
     ff_thr = v_t * params.cruise_throttle / params.cruise_speed_m_s
@@ -81,8 +79,8 @@ def mix_skid(throttle: float, steering: float, thrust_asym: float = 1.0) -> tupl
     (MOT_THST_ASYM, >= 1): the steering is kept within what astern thrust can
     balance, and negative outputs are scaled up by it (1: today's mixer exactly).
     """
-    throttle = _clamp(throttle, -1.0, 1.0)
-    steering = _clamp(steering, -1.0, 1.0)
+    throttle = clamp(throttle, -1.0, 1.0)
+    steering = clamp(steering, -1.0, 1.0)
     saturation = abs(throttle) + abs(steering)
     if saturation > 1.0:
         throttle, steering = throttle / saturation, steering / saturation
@@ -93,8 +91,8 @@ def mix_skid(throttle: float, steering: float, thrust_asym: float = 1.0) -> tupl
     throttle = max(throttle, lower)
     best = 0.5 * (1.0 + lower)
     steer_range = max(throttle, 0.0) - lower if throttle < best else 1.0 - best
-    steering = _clamp(steering, -steer_range, steer_range)
+    steering = clamp(steering, -steer_range, steer_range)
     left, right = throttle + steering, throttle - steering
-    left = _clamp(left * thrust_asym if left < 0.0 else left, -1.0, 1.0)
-    right = _clamp(right * thrust_asym if right < 0.0 else right, -1.0, 1.0)
+    left = clamp(left * thrust_asym if left < 0.0 else left, -1.0, 1.0)
+    right = clamp(right * thrust_asym if right < 0.0 else right, -1.0, 1.0)
     return left, right

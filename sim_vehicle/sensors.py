@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from sim_vehicle.hull import wrap_pi
+from usv_common.geometry import wrap_pi
 
 # MAVLink GPS_FIX_TYPE
 FIX_3D = 3

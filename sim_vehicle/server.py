@@ -67,11 +67,12 @@ from sim_vehicle import battery, commands, guidance, guided, mission, mission_pr
 from sim_vehicle.commands import CommandArgs
 from sim_vehicle.context import NavSolution, ServerStats
 from sim_vehicle.geo import GeoOrigin
-from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
+from sim_vehicle.hull import HullCommand, HullParams
 from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message
 from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, GcsFailsafe, Mode,
                                Submode, gcs_failsafe_step)
 from sim_vehicle.params import ParamTable, ServerParams, param_value
+from usv_common.geometry import wrap_pi
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)

@@ -14,10 +14,11 @@ from typing import Callable, Iterable, Protocol, Sequence
 import numpy as np
 
 from sim_vehicle import plant, sensors, water
-from sim_vehicle.hull import HullParams, HullState, observe, wrap_pi
+from sim_vehicle.hull import HullParams, HullState, observe
 from sim_vehicle.link import Link, Message
 from sim_vehicle.server import Home, NavSolution, VehicleServer, _TIME_EPS_S
 from usv_common.clock import Clock
+from usv_common.geometry import wrap_pi
 
 log = logging.getLogger(__name__)
 

@@ -16,14 +16,10 @@ import math
 import numpy as np
 
 from planner.dwa import DwaInputError, DwaParams, DwaResult, DwaState
-from usv_common.geometry import wrap_pi
+from usv_common.geometry import clamp, wrap_pi
 
 _TIE_EPS = 1e-9
 _FLAT_EPS = 1e-9
-
-
-def _clamp(value: float, lo: float, hi: float) -> float:
-    return lo if value < lo else hi if value > hi else value
 
 
 def _grid(lo: float, hi: float, n: int) -> list[float]:
@@ -94,12 +90,12 @@ def dwa_plan_loop(state: DwaState, goal_xy: tuple[float, float], obstacles: np.n
 
     # Window: eqs. 16-17 and the braking cap.
     dt_w = p.plan_period_s
-    v_lo = _clamp(state.speed_m_s - p.decel_m_s2 * dt_w, p.v_min_m_s, p.v_max_m_s)
-    v_hi = _clamp(state.speed_m_s + p.accel_m_s2 * dt_w, p.v_min_m_s, p.v_max_m_s)
+    v_lo = clamp(state.speed_m_s - p.decel_m_s2 * dt_w, p.v_min_m_s, p.v_max_m_s)
+    v_hi = clamp(state.speed_m_s + p.accel_m_s2 * dt_w, p.v_min_m_s, p.v_max_m_s)
     v_cap = math.sqrt(2.0 * p.decel_m_s2 * max(0.0, d_goal - p.goal_tolerance_m))
     v_hi = max(v_lo, min(v_hi, v_cap))
-    w_lo = _clamp(state.yaw_rate_rad_s - p.yaw_accel_rad_s2 * dt_w, -p.omega_max_rad_s, p.omega_max_rad_s)
-    w_hi = _clamp(state.yaw_rate_rad_s + p.yaw_accel_rad_s2 * dt_w, -p.omega_max_rad_s, p.omega_max_rad_s)
+    w_lo = clamp(state.yaw_rate_rad_s - p.yaw_accel_rad_s2 * dt_w, -p.omega_max_rad_s, p.omega_max_rad_s)
+    w_hi = clamp(state.yaw_rate_rad_s + p.yaw_accel_rad_s2 * dt_w, -p.omega_max_rad_s, p.omega_max_rad_s)
     v_grid = _grid(v_lo, v_hi, p.v_samples)
     w_grid = _grid(w_lo, w_hi, p.omega_samples)
     n = max(1, int(round(p.horizon_s / p.step_s)))
