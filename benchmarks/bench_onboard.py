@@ -68,6 +68,7 @@ from usv_common.geo import Origin  # noqa: E402
 from usv_common.mavlink import dialect  # noqa: E402
 from usv_common.mavlink.codec import FleetCodec  # noqa: E402
 from usv_common.mavlink.fleet_link import FleetSocket  # noqa: E402
+from usv_common.mavlink.parser import reset_parser  # noqa: E402
 from usv_common.mavlink.signing import enable_signing, signing_timestamp  # noqa: E402
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState  # noqa: E402
 from usv_common.virtual_structure import Shape, StructureFrame  # noqa: E402
@@ -211,7 +212,7 @@ class Floor:
         for link, data in sent:
             for m in self.decoder.parse_buffer(data) or []:
                 out.append((link, type(m), [getattr(m, f) for f in m.fieldnames]))
-            self.decoder.buf, self.decoder.buf_index = bytearray(), 0
+            reset_parser(self.decoder)
         return out
 
     def run(self, fed: list[tuple[str, bytes]], out: list[tuple[str, type, list[Any]]]) -> float:
@@ -221,7 +222,7 @@ class Floor:
         for link, data in fed:
             p = rx[link]
             p.parse_buffer(data)
-            p.buf, p.buf_index = bytearray(), 0
+            reset_parser(p)
         for link, cls, args in out:
             cls(*args).pack(tx[link])
         return (time.thread_time_ns() - c0) / 1e3

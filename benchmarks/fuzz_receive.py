@@ -57,6 +57,7 @@ from onboard.node import HullFix, NodeConfig, NodeState, node_step  # noqa: E402
 from usv_common.geo import Origin  # noqa: E402
 from usv_common.mavlink import dialect  # noqa: E402
 from usv_common.mavlink.codec import FleetCodec, decode_structure  # noqa: E402
+from usv_common.mavlink.parser import reset_parser  # noqa: E402
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState  # noqa: E402
 from usv_common.virtual_structure import Shape, StructureFrame  # noqa: E402
 
@@ -797,7 +798,7 @@ def fuzz_sim(n: int, seed: int) -> PathResult:
             res.contained += 1
             msgs = []
             res.notes.append(f"parser raised {exc!r}") if len(res.notes) < 3 else None
-        parser.buf, parser.buf_index, parser.expected_length = bytearray(), 0, apm.HEADER_LEN_V1 + 2
+        reset_parser(parser)
         for m in msgs:
             t = m.get_type()
             if t == "BAD_DATA" or t.startswith("UNKNOWN_"):

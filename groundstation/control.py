@@ -34,6 +34,7 @@ from usv_common.errors import UsvError
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import decode_state
 from usv_common.mavlink.ids import CLI_COMPID, CLI_SYSID, UsvCommand
+from usv_common.mavlink.parser import reset_parser
 
 log = logging.getLogger(__name__)
 
@@ -274,7 +275,7 @@ def send_command(port: int, command: int, param1: float = 0.0, param2: float = 0
             except OSError:
                 continue
             for m in rx.parse_buffer(data) or []:
-                rx.buf, rx.buf_index = bytearray(), 0
+                reset_parser(rx)
                 kind = m.get_type()
                 if kind == "USV_COMMAND_ACK" and m.seq == seq:
                     ack = m

@@ -38,6 +38,7 @@ from usv_common.geo import Origin
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import PACK_ERRORS, PackCounters, pack_with_seq
 from usv_common.mavlink.ids import COMPANION_COMPONENT  # noqa: F401  (re-exported for the onboard's users)
+from usv_common.mavlink.parser import reset_parser
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
@@ -168,8 +169,7 @@ class VehicleLink:
                 datagrams = True   # drop the partial state below
             if datagrams:
                 # a datagram holds whole packets: a truncated one must not swallow the next
-                mav.buf, mav.buf_index = bytearray(), 0
-                mav.expected_length = self.mod.HEADER_LEN_V1 + 2
+                reset_parser(mav)
             for msg in msgs:
                 kind = msg.get_type()
                 if kind == "BAD_DATA":

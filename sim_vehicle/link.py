@@ -14,6 +14,7 @@ from typing import Callable, TypeAlias
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from usv_common.mavlink.parser import reset_parser
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
@@ -118,10 +119,7 @@ class Link:
         self._reset_parser()
 
     def _reset_parser(self) -> None:
-        mav = self._conn.mav
-        mav.buf = bytearray()
-        mav.buf_index = 0
-        mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        reset_parser(self._conn.mav)
 
     def send(self, msg: Message) -> None:
         """Encode and send one message; a socket error is counted, not raised."""

@@ -8,6 +8,7 @@ from typing import Any
 
 from groundstation.control import pid_alive as control_pid_alive
 from sitl.launcher import launch
+from usv_common.mavlink.parser import reset_parser
 
 
 def pid_alive(pid: int) -> bool:
@@ -82,9 +83,7 @@ class UdpTap:
                 msgs = parser.parse_buffer(data) or []
             except Exception:
                 msgs = []
-            parser.buf = bytearray()
-            parser.buf_index = 0
-            parser.expected_length = self.mod.HEADER_LEN_V1 + 2
+            reset_parser(parser)
             now = self._time.monotonic()
             for m in msgs:
                 if m.get_type() != "BAD_DATA":

@@ -18,6 +18,7 @@ from groundstation.scenario import load_scenario
 from usv_common.errors import ConfigError
 from usv_common.mavlink import dialect
 from usv_common.mavlink.fleet_link import FleetSocket
+from usv_common.mavlink.parser import reset_parser
 from usv_common.mavlink.signing import enable_signing, is_signed_frame
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
@@ -87,7 +88,7 @@ class Rig:
         for d in data:
             for m in rx.parse_buffer(d) or []:
                 n += m.get_type() == "COMMAND_LONG"
-            rx.buf, rx.buf_index = bytearray(), 0
+            reset_parser(rx)
         return n
 
     def step(self) -> list[bytes]:

@@ -13,6 +13,7 @@ import pytest
 from sitl.launcher import SitlRun
 from tests.sitl_helpers import assert_no_orphans
 from usv_common.mavlink import dialect
+from usv_common.mavlink.parser import reset_parser
 
 SC = Path(__file__).parent.parent / "config" / "scenarios"
 SPEEDUP = 5.0
@@ -45,7 +46,7 @@ def test_gcs_sees_the_fleet_and_reaches_one_vessel(tmp_path):
                 continue
             gs_addr = addr
             for m in rx.parse_buffer(data) or []:
-                rx.buf, rx.buf_index = bytearray(), 0
+                reset_parser(rx)
                 k = m.get_type()
                 if k == "HEARTBEAT" and m.get_srcComponent() == 1:
                     heartbeats[m.get_srcSystem()] = m.type

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import BinaryIO, Iterator
 
 from usv_common.mavlink import dialect
+from usv_common.mavlink.parser import reset_parser
 
 log = logging.getLogger(__name__)
 _TS = struct.Struct(">Q")
@@ -90,9 +91,7 @@ def read_tlog(path: str | Path) -> Iterator[tuple[float, object]]:
             msgs = mav.parse_buffer(pkt) or []
         except Exception:
             msgs = []
-        mav.buf = bytearray()
-        mav.buf_index = 0
-        mav.expected_length = mod.HEADER_LEN_V1 + 2
+        reset_parser(mav)             # one record is one packet: drop any tail
         for m in msgs:
             if m.get_type() != "BAD_DATA":
                 yield ts * 1e-6, m
