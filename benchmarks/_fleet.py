@@ -21,12 +21,19 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from usv_common.mavlink.codec import FleetCodec  # noqa: E402
+from usv_common.mavlink.ids import COMPANION_COMPONENT, HEARTBEAT_MAVLINK_VERSION, MODE_GUIDED  # noqa: E402
 from usv_common.messages import VesselState  # noqa: E402
+
+# a vessel's HEARTBEAT on the fleet link (as the onboard process relays it): a boat in GUIDED
+VESSEL_HEARTBEAT = (mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_INVALID, 0, MODE_GUIDED,
+                    mavlink.MAV_STATE_ACTIVE, HEARTBEAT_MAVLINK_VERSION)
 
 MSG_HEARTBEAT, MSG_GPS_GLOBAL_ORIGIN = 0, 49
 MSG_USV_STRUCTURE, MSG_USV_SHAPE, MSG_USV_SHAPE_ACK, MSG_USV_STATE = 40100, 40101, 40102, 40103
@@ -127,7 +134,7 @@ class FakeVessels:
         self.gs_addr = gs_addr
         self.positions = positions
         self.state_period_s = 1.0 / state_rate_hz
-        self.codecs = [FleetCodec(i + 1, 191, mod) for i in range(n)]
+        self.codecs = [FleetCodec(i + 1, COMPANION_COMPONENT, mod) for i in range(n)]
         self.socks = []
         for _ in range(n):
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -165,7 +172,7 @@ class FakeVessels:
             c = self.codecs[i]
             if t_s >= self.next_hb[i]:
                 self.next_hb[i] += 1.0
-                self._send(i, c.pack(c.mod.MAVLink_heartbeat_message(11, 8, 0, 15, 4, 3)))
+                self._send(i, c.pack(c.mod.MAVLink_heartbeat_message(*VESSEL_HEARTBEAT)))
             if t_s >= self.next_state[i]:
                 self.next_state[i] += self.state_period_s
                 x, y = self.positions[i]

@@ -68,6 +68,8 @@ from usv_common.geo import Origin  # noqa: E402
 from usv_common.mavlink import dialect  # noqa: E402
 from usv_common.mavlink.codec import FleetCodec  # noqa: E402
 from usv_common.mavlink.fleet_link import FleetSocket  # noqa: E402
+from usv_common.mavlink.ids import (COMPANION_COMPONENT, GS_COMPONENT, GS_SYSID,  # noqa: E402
+                                    HEARTBEAT_MAVLINK_VERSION, MODE_GUIDED)
 from usv_common.mavlink.parser import reset_parser  # noqa: E402
 from usv_common.mavlink.signing import enable_signing, signing_timestamp  # noqa: E402
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState  # noqa: E402
@@ -79,7 +81,7 @@ DT_S = 1.0 / RATE_HZ
 WARMUP_TICKS = 40
 SPEED_M_S = 1.0
 ORIGIN = Origin(-35.363261, 149.165230, 584.0)
-GS_SYSID, GS_COMP = 250, 190
+GS_COMP = GS_COMPONENT
 
 
 def pct(values: list[float], q: float) -> float:
@@ -101,7 +103,7 @@ class Feed:
         self.gs_peer: tuple[str, int] | None = None
         self.veh_mav = mod.MAVLink(None, srcSystem=self.me + 1, srcComponent=1)
         self.gs_codec = FleetCodec(GS_SYSID, GS_COMP, mod)
-        self.nb_codecs = {j: FleetCodec(j + 1, 191, mod) for j in range(n) if j != self.me}
+        self.nb_codecs = {j: FleetCodec(j + 1, COMPANION_COMPONENT, mod) for j in range(n) if j != self.me}
         if key is not None:   # every sender on the fleet link signs (its own stream: link 0, its ids)
             for c in [self.gs_codec, *self.nb_codecs.values()]:
                 enable_signing(c.mav, key)
@@ -145,7 +147,10 @@ class Feed:
         lat, lon = ORIGIN.to_global(x, y)
         m = self.mod
         if k % int(RATE_HZ) == 0:
-            self._to_veh(m.MAVLink_heartbeat_message(11, 3, 128 | 1, 15, 4, 3))   # GUIDED, armed
+            self._to_veh(m.MAVLink_heartbeat_message(                          # GUIDED, armed
+                m.MAV_TYPE_SURFACE_BOAT, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_SAFETY_ARMED, MODE_GUIDED,
+                m.MAV_STATE_ACTIVE, HEARTBEAT_MAVLINK_VERSION))
         self._to_veh(m.MAVLink_global_position_int_message(t_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)),
                                                            0, 0, int(SPEED_M_S * 100), 0, 0, 0))
         self._to_veh(m.MAVLink_attitude_message(t_boot_ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
@@ -195,8 +200,8 @@ class Floor:
     def __init__(self, mod: Any, key: bytes | None = None) -> None:
         # per link a parser and a packer; with a key, the fleet link's are pymavlink's own signing
         self.rx = {"veh": mod.MAVLink(None), "gs": mod.MAVLink(None)}
-        self.tx = {"veh": mod.MAVLink(None, srcSystem=2, srcComponent=191),
-                   "gs": mod.MAVLink(None, srcSystem=2, srcComponent=191)}
+        self.tx = {"veh": mod.MAVLink(None, srcSystem=2, srcComponent=COMPANION_COMPONENT),
+                   "gs": mod.MAVLink(None, srcSystem=2, srcComponent=COMPANION_COMPONENT)}
         for m in self.rx.values():
             m.robust_parsing = True
         if key is not None:

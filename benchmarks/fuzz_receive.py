@@ -48,6 +48,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from pymavlink.dialects.v20 import common as mavlink
+
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
@@ -57,9 +59,15 @@ from onboard.node import HullFix, NodeConfig, NodeState, node_step  # noqa: E402
 from usv_common.geo import Origin  # noqa: E402
 from usv_common.mavlink import dialect  # noqa: E402
 from usv_common.mavlink.codec import FleetCodec, decode_structure  # noqa: E402
+from usv_common.mavlink.ids import (COMPANION_COMPONENT, GCS_HEARTBEAT, GS_COMPONENT,  # noqa: E402
+                                    HEARTBEAT_MAVLINK_VERSION, MODE_GUIDED, MODE_MANUAL)
 from usv_common.mavlink.parser import reset_parser  # noqa: E402
 from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadcast, VesselState  # noqa: E402
 from usv_common.virtual_structure import Shape, StructureFrame  # noqa: E402
+
+# a vessel's HEARTBEAT on the fleet link: a boat, no autopilot of its own there, MANUAL
+VESSEL_HEARTBEAT_MANUAL = (mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_INVALID, 0, MODE_MANUAL,
+                           mavlink.MAV_STATE_ACTIVE, HEARTBEAT_MAVLINK_VERSION)
 
 ORIGIN = Origin(-35.363261, 149.165230, 584.0)
 SHAPE = ShapeAnnouncement(1, Shape("line", ((0.0, 0.0), (0.0, -5.0), (0.0, 5.0))), (0, 1, 2))
@@ -391,13 +399,13 @@ def _call(res: PathResult, where: str, category: str, data: bytes, fn: Callable[
 
 
 def _fleet_templates(mod: Any, now_s: float) -> list[Template]:
-    gs = FleetCodec(GS_SYSID, 190, mod)
-    v1, v2 = FleetCodec(2, 191, mod), FleetCodec(3, 191, mod)
+    gs = FleetCodec(GS_SYSID, GS_COMPONENT, mod)
+    v1, v2 = FleetCodec(2, COMPANION_COMPONENT, mod), FleetCodec(3, COMPANION_COMPONENT, mod)
     frame_now = StructureFrame(now_s, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
     out = [template(gs.mav, gs.structure(StructureBroadcast(now_s, MissionState.RUNNING, 1, frame_now))),
            template(gs.mav, gs.origin(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)),
            template(gs.mav, gs.shape_ack(1, 0)),
-           template(gs.mav, mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))]
+           template(gs.mav, mod.MAVLink_heartbeat_message(*GCS_HEARTBEAT))]
     out += [template(gs.mav, m) for m in gs.shape(SHAPE) + gs.shape(BIG_SHAPE)]
     for k, c in ((1, v1), (2, v2)):
         vs = VesselState(now_s, k, k, now_s, 5.0 * k - 7.5, 1.0, 0.0, now_s, 5.0 * k - 7.5, 0.0, 1.0, 0, 1,
@@ -415,11 +423,11 @@ def fuzz_onboard(n: int, seed: int) -> PathResult:
     rng = random.Random(f"onboard:{seed}")
     cfg = NodeConfig(0)
     lim = cfg.limits
-    parser = FleetCodec(1, 191, mod)
-    inbox_codec = FleetCodec(1, 191, mod)
+    parser = FleetCodec(1, COMPANION_COMPONENT, mod)
+    inbox_codec = FleetCodec(1, COMPANION_COMPONENT, mod)
     inbox = FleetInbox(0, inbox_codec)
-    gs = FleetCodec(GS_SYSID, 190, mod)
-    nb = [FleetCodec(2, 191, mod), FleetCodec(3, 191, mod)]
+    gs = FleetCodec(GS_SYSID, GS_COMPONENT, mod)
+    nb = [FleetCodec(2, COMPANION_COMPONENT, mod), FleetCodec(3, COMPANION_COMPONENT, mod)]
     cache: dict[str, Any] = {"t": -1e9, "tpl": []}
     clock = {"now": 0.0}
 
@@ -546,12 +554,15 @@ def fuzz_vehicle(n: int, seed: int, batch: int = 32) -> PathResult:
     gpi_ok = mod.MAVLink_global_position_int_message(0, int(ORIGIN.lat_deg * 1e7), int(ORIGIN.lon_deg * 1e7),
                                                      584000, 0, 100, 0, 0, 0)
     att_ok = mod.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    hb_ok = mod.MAVLink_heartbeat_message(11, 3, 1 | 128, 15, 4, 3)
+    hb_ok = mod.MAVLink_heartbeat_message(
+        mod.MAV_TYPE_SURFACE_BOAT, mod.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        mod.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mod.MAV_MODE_FLAG_SAFETY_ARMED, MODE_GUIDED, mod.MAV_STATE_ACTIVE,
+        HEARTBEAT_MAVLINK_VERSION)
     tpls = [template(ap, hb_ok), template(ap, gpi_ok), template(ap, att_ok),
             template(ap, mod.MAVLink_gps_raw_int_message(0, 3, 0, 0, 0, 0, 0, 0, 0, 10)),
             template(ap, mod.MAVLink_command_ack_message(511, 0)),
             template(ap, mod.MAVLink_statustext_message(4, b"target not received last 3.0 secs, stopping")),
-            template(other, mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))]
+            template(other, mod.MAVLink_heartbeat_message(*GCS_HEARTBEAT))]
 
     def wrong_target() -> bytes:
         t = rng.choice(tpls)
@@ -562,8 +573,8 @@ def fuzz_vehicle(n: int, seed: int, batch: int = 32) -> PathResult:
     # a valid fleet picture so node_step is active whenever the fix is good
     cfg = NodeConfig(0)
     lim = cfg.limits
-    gs = FleetCodec(GS_SYSID, 190, mod)
-    inbox = FleetInbox(0, FleetCodec(1, 191, mod))
+    gs = FleetCodec(GS_SYSID, GS_COMPONENT, mod)
+    inbox = FleetInbox(0, FleetCodec(1, COMPANION_COMPONENT, mod))
     for p in [gs.origin(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)] + gs.shape(SHAPE):
         for m in gs.parse(gs.pack(p)):
             inbox.handle(m, 0.0)
@@ -663,9 +674,9 @@ def fuzz_groundstation(n: int, seed: int, batch: int = 32) -> PathResult:
         s.bind(("127.0.0.1", 0))
         s.setblocking(False)
         socks.append(s)
-    vcodecs = [FleetCodec(v + 1, 191, mod) for v in range(sc.vessels)]
+    vcodecs = [FleetCodec(v + 1, COMPANION_COMPONENT, mod) for v in range(sc.vessels)]
     starts = [(-10.0 + 4.0 * v, 3.0 * v, 0.0) for v in range(sc.vessels)]
-    parser = FleetCodec(1, 191, mod)
+    parser = FleetCodec(1, COMPANION_COMPONENT, mod)
 
     def vstate(v: int, now: float) -> VesselState:
         x, y, yaw = starts[v]
@@ -679,7 +690,7 @@ def fuzz_groundstation(n: int, seed: int, batch: int = 32) -> PathResult:
             for v, c in enumerate(vcodecs):
                 out.append(template(c.mav, c.state(vstate(v, clock.t))))
                 out.append(template(c.mav, c.shape_ack(max(0, gs.gs.shape_version), v)))
-                out.append(template(c.mav, mod.MAVLink_heartbeat_message(11, 8, 0, 0, 4, 3)))
+                out.append(template(c.mav, mod.MAVLink_heartbeat_message(*VESSEL_HEARTBEAT_MANUAL)))
             cache["t"], cache["tpl"] = clock.t, out
         return cache["tpl"]
 
@@ -760,8 +771,8 @@ def fuzz_sim(n: int, seed: int) -> PathResult:
     parser = apm.MAVLink(None)
     parser.robust_parsing = True
     txmav = apm.MAVLink(None, srcSystem=1, srcComponent=1)
-    onboard = apm.MAVLink(None, srcSystem=1, srcComponent=191)
-    gcs = apm.MAVLink(None, srcSystem=255, srcComponent=190)
+    onboard = apm.MAVLink(None, srcSystem=1, srcComponent=COMPANION_COMPONENT)
+    gcs = apm.MAVLink(None, srcSystem=255, srcComponent=GS_COMPONENT)
     guided = apm.MAVLink_command_long_message(1, 1, 176, 0, 1, 15, 0, 0, 0, 0, 0)
     arm = apm.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
     setpoint = apm.MAVLink_set_position_target_local_ned_message(0, 1, 1, 8, 1511, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0,
@@ -777,7 +788,7 @@ def fuzz_sim(n: int, seed: int) -> PathResult:
             template(onboard, apm.MAVLink_command_int_message(1, 1, 0, 176, 0, 0, 1, 15, 0, 0, 0, 0, 0)),
             template(onboard, apm.MAVLink_set_mode_message(1, 1, 15)),
             template(onboard, apm.MAVLink_request_data_stream_message(1, 1, 0, 10, 1)),
-            template(gcs, apm.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))]
+            template(gcs, apm.MAVLink_heartbeat_message(*GCS_HEARTBEAT))]
 
     def wrong_target() -> bytes:
         t = rng.choice(tpls)
@@ -864,9 +875,9 @@ def fuzz_signed(n: int, seed: int, batch: int = 32) -> PathResult:
     key, wrong_key = bytes(range(1, 33)), bytes(range(2, 34))
     sock = FleetSocket("udpin:127.0.0.1:0", key=key)
     port = sock.sock.getsockname()[1]
-    genuine = FleetCodec(2, 191, mod)
+    genuine = FleetCodec(2, COMPANION_COMPONENT, mod)
     sock.sign_outgoing(genuine.mav)
-    attacker = FleetCodec(2, 191, mod)
+    attacker = FleetCodec(2, COMPANION_COMPONENT, mod)
     enable_signing(attacker.mav, wrong_key)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx.bind(("127.0.0.1", 0))

@@ -24,6 +24,8 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from usv_common.mavlink.ids import MODE_GUIDED, MODE_HOLD, MODE_LOITER, MODE_MANUAL, MODE_NAMES  # noqa: F401
 from usv_common.messages import MissionState
 
@@ -112,7 +114,7 @@ def mode_name(mode: int | None) -> str:
     return "?" if mode is None else MODE_NAMES.get(mode, str(mode))
 
 
-_CMD_DO_SET_MODE, _CMD_ARM_DISARM = 176, 400   # MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM
+_CMD_DO_SET_MODE, _CMD_ARM_DISARM = mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 
 
 def asks_for_guided(msg: Any) -> bool:

@@ -22,10 +22,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
+from pymavlink.dialects.v20 import common as mavlink
+
+MAV_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
 # ArduPilot's REQUEST_DATA_STREAM groups (MAV_DATA_STREAM_*) that hold a message the loop depends on
-MAV_DATA_STREAM_ALL, MAV_DATA_STREAM_POSITION, MAV_DATA_STREAM_EXTRA1 = 0, 6, 10
-MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE = 33, 30
+MAV_DATA_STREAM_ALL, MAV_DATA_STREAM_POSITION, MAV_DATA_STREAM_EXTRA1 = (
+    mavlink.MAV_DATA_STREAM_ALL, mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA1)
+MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE
 STREAM_OF: Mapping[int, int] = {MSG_GLOBAL_POSITION_INT: MAV_DATA_STREAM_POSITION, MSG_ATTITUDE: MAV_DATA_STREAM_EXTRA1}
 FEED_SLOW_FRACTION = 0.75        # a feed measured below this share of its rate is slow
 INTERVAL_DEFAULT, INTERVAL_OFF = 0.0, -1.0   # SET_MESSAGE_INTERVAL param2 specials (us otherwise)

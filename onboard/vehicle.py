@@ -32,20 +32,26 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 
 from onboard.node import HullFix
 from usv_common.geo import Origin
 from usv_common.mavlink import dialect
 from usv_common.mavlink.codec import PACK_ERRORS, PackCounters, pack_with_seq
 from usv_common.mavlink.ids import COMPANION_COMPONENT  # noqa: F401  (re-exported for the onboard's users)
+from usv_common.mavlink.ids import HEARTBEAT_MAVLINK_VERSION
 from usv_common.mavlink.parser import reset_parser
 from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
-TYPE_MASK_SPEED_YAW_RATE = 1511   # use vx, vy, yaw_rate; ignore position, accel, yaw
-MAV_FRAME_BODY_NED = 8
-GCS_TYPES = {6}                   # MAV_TYPE_GCS: not a vehicle
+# use vx, vy, yaw_rate; ignore position, vz, accel, yaw (1511)
+TYPE_MASK_SPEED_YAW_RATE = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                            | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+                            | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                            | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE)
+MAV_FRAME_BODY_NED = mavlink.MAV_FRAME_BODY_NED
+GCS_TYPES = {mavlink.MAV_TYPE_GCS}   # not a vehicle
 MAX_REQUESTERS = 16               # GCS components whose requests are relayed under their own ids
 
 
@@ -235,7 +241,7 @@ class VehicleLink:
             return
         v.heartbeat_rx_s = now_s
         v.mode = int(m.custom_mode)
-        v.armed = bool(m.base_mode & 128)
+        v.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
     def _on_gpi(self, m: Any, now_s: float) -> None:
         if not self._is_vehicle(m):
@@ -260,7 +266,7 @@ class VehicleLink:
             self.view.gps_fix_type = int(m.fix_type)
 
     def _on_ack(self, m: Any, now_s: float) -> None:
-        if m.command == 511:  # MAV_CMD_SET_MESSAGE_INTERVAL
+        if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             self.rate_acks[-1] = int(m.result)
 
     def _on_statustext(self, m: Any, now_s: float) -> None:
@@ -312,15 +318,19 @@ class VehicleLink:
 
     def set_mode(self, mode: int) -> None:
         s, c = self._target()
-        self._send(self.mod.MAVLink_command_long_message(s, c, 176, 0, 1, float(mode), 0, 0, 0, 0, 0))
+        self._send(self.mod.MAVLink_command_long_message(s, c, mavlink.MAV_CMD_DO_SET_MODE, 0,
+                                                         mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, float(mode),
+                                                         0, 0, 0, 0, 0))
 
     def arm(self, arm: bool) -> None:
         s, c = self._target()
-        self._send(self.mod.MAVLink_command_long_message(s, c, 400, 0, 1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0))
+        self._send(self.mod.MAVLink_command_long_message(s, c, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                                         1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0))
 
     def request_interval(self, msg_id: int, rate_hz: float) -> None:
         s, c = self._target()
-        self._send(self.mod.MAVLink_command_long_message(s, c, 511, 0, float(msg_id), 1e6 / rate_hz, 0, 0, 0, 0, 0))
+        self._send(self.mod.MAVLink_command_long_message(s, c, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id),
+                                                         1e6 / rate_hz, 0, 0, 0, 0, 0))
 
     def speed_yaw_rate(self, speed_m_s: float, yaw_rate_rad_s: float, time_boot_ms: int) -> None:
         s, c = self._target()
@@ -329,7 +339,9 @@ class VehicleLink:
             0.0, 0.0, 0.0, speed_m_s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_rate_rad_s))
 
     def heartbeat(self) -> None:
-        self._send(self.mod.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3))  # ONBOARD_CONTROLLER, INVALID ap
+        # a companion computer, not an autopilot: GCSs and the autopilot do not take it for a vehicle
+        self._send(self.mod.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
+                                                      0, 0, mavlink.MAV_STATE_ACTIVE, HEARTBEAT_MAVLINK_VERSION))
 
     def close(self) -> None:
         try:

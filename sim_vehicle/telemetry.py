@@ -25,9 +25,10 @@ from sim_vehicle import battery, mission_protocol, sensors
 from sim_vehicle.context import Autopilot, NavSolution
 from sim_vehicle.link import Message
 from sim_vehicle.modes import AUTOPILOT_MODES, MANUAL_INPUT_MODES, POSITION_MODES, Mode
+from usv_common.mavlink.ids import HEARTBEAT_MAVLINK_VERSION
 
 
-MAVLINK_VERSION = 3                   # HEARTBEAT.mavlink_version
+MAVLINK_VERSION = HEARTBEAT_MAVLINK_VERSION   # HEARTBEAT.mavlink_version
 GPS_HDOP_CENTI = 80                   # GPS_RAW_INT eph, epv: HDOP / VDOP x 100 of an open-sky fix
 GPS_VDOP_CENTI = 120
 BATTERY_LOW_FRACTION = 0.2            # SYS_STATUS battery bit unhealthy below this charge

@@ -25,7 +25,7 @@ from groundstation.station import (
     start_mission,
 )
 from onboard.inbox import FleetInbox
-from usv_common.mavlink.ids import GS_SYSID
+from usv_common.mavlink.ids import COMPANION_COMPONENT, GS_COMPONENT, GS_SYSID
 from onboard.node import HullFix, NodeState, advance_frame, node_step
 from sim_vehicle import hull as hullsim
 from sim_vehicle import plant, sensors, water
@@ -102,9 +102,9 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     nodes = [NodeState() for _ in range(n)]
     # the protocol: every message is encoded and decoded as on the link (each packet decoded once,
     # as a broadcast radio delivers the same bytes to every receiver)
-    gs_codec = FleetCodec(GS_SYSID, 190)
+    gs_codec = FleetCodec(GS_SYSID, GS_COMPONENT)
     mod = gs_codec.mod
-    vessel_codecs = [FleetCodec(i + 1, 191, mod) for i in range(n)]
+    vessel_codecs = [FleetCodec(i + 1, COMPANION_COMPONENT, mod) for i in range(n)]
     inboxes = [FleetInbox(i, vessel_codecs[i]) for i in range(n)]
     gs_known: dict[int, VesselState] = {}
     state_every = max(1, int(round(p.node.rate_hz / p.link.state_rate_hz)))

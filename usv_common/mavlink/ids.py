@@ -12,12 +12,17 @@ from enum import IntEnum
 from pymavlink.dialects.v20 import common as _mav
 
 GS_SYSID = 250                 # the ground station's system id on the fleet link
-GS_COMPONENT = 190             # the ground station's component id (MAV_COMP_ID_MISSIONPLANNER)
+GS_COMPONENT = _mav.MAV_COMP_ID_MISSIONPLANNER             # 190: the ground station's component id
 COMPANION_COMPONENT = _mav.MAV_COMP_ID_ONBOARD_COMPUTER   # 191: each vessel's onboard process
-CLI_SYSID, CLI_COMPID = 255, 190                           # the operator CLI on the control link
+CLI_SYSID, CLI_COMPID = 255, _mav.MAV_COMP_ID_MISSIONPLANNER   # the operator CLI on the control link
 DEFAULT_GCS_SYSIDS: tuple[int, ...] = (255, 254)          # QGroundControl / MAVProxy and a second GCS
 MAV_TYPE_GCS = _mav.MAV_TYPE_GCS                           # 6: a heartbeat of this type is not a vehicle
 SIK_RADIO_SYSID, SIK_RADIO_COMPID = 51, 68                 # '3', 'D': what SiK radios put on RADIO_STATUS
+# HEARTBEAT.mavlink_version: common.xml's <version> (3), which pymavlink does not name
+HEARTBEAT_MAVLINK_VERSION = 3
+# HEARTBEAT(type, autopilot, base_mode, custom_mode, system_status, mavlink_version) of a station that is no
+# vehicle (the ground station, the operator's tools): a GCS, no autopilot, active
+GCS_HEARTBEAT = (MAV_TYPE_GCS, _mav.MAV_AUTOPILOT_INVALID, 0, 0, _mav.MAV_STATE_ACTIVE, HEARTBEAT_MAVLINK_VERSION)
 
 
 class UsvCommand(IntEnum):
