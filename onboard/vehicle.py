@@ -340,8 +340,9 @@ class VehicleLink:
 
     def heartbeat(self) -> None:
         # a companion computer, not an autopilot: GCSs and the autopilot do not take it for a vehicle
-        self._send(self.mod.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
-                                                      0, 0, mavlink.MAV_STATE_ACTIVE, HEARTBEAT_MAVLINK_VERSION))
+        self._send(self.mod.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE,
+            HEARTBEAT_MAVLINK_VERSION))
 
     def close(self) -> None:
         try:

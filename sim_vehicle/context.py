@@ -14,8 +14,9 @@ from north (rad), yaw rate positive clockwise.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping, Protocol
+from typing import Protocol
 
 from sim_vehicle.battery import BatteryState
 from sim_vehicle.geo import GeoOrigin

@@ -199,7 +199,8 @@ class VehicleServer:
             handler(msg, now_s)
         except Exception:  # one bad message must not stop the vehicle
             self.stats.handler_errors += 1
-            self._warn.warn(now_s, "handler", "sysid %d: handler for %s failed", self.sysid, msg.get_type(), exc_info=True)
+            self._warn.warn(now_s, "handler", "sysid %d: handler for %s failed", self.sysid, msg.get_type(),
+                            exc_info=True)
 
     def for_us(self, target_system: int, target_component: int | None = None) -> bool:
         """MAVLink routing: act on messages addressed to us or broadcast (0)."""
@@ -238,7 +239,8 @@ class VehicleServer:
                 result = handler(self, args, now_s)
             except Exception:  # answer FAILED rather than leave the sender waiting
                 self.stats.handler_errors += 1
-                self._warn.warn(now_s, "command", "sysid %d: command %d failed", self.sysid, args.command, exc_info=True)
+                self._warn.warn(now_s, "command", "sysid %d: command %d failed", self.sysid, args.command,
+                                exc_info=True)
                 result = RESULT_FAILED
         self._ack(args.command, result, args.source_system, args.source_component)
 

@@ -46,7 +46,7 @@ def param(
     return dataclasses.field(default=default, metadata=meta)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _field_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
@@ -115,7 +115,7 @@ def check_declared(obj: Any) -> None:
 
     Raises ParamError naming ``Class.field``, the value and the allowed range.
     """
-    cls = type(obj)
+    cls: type = type(obj)
     types = _field_types(cls)
     for f in dataclasses.fields(obj):
         _, why = judge(types[f.name], f.metadata, getattr(obj, f.name))
