@@ -196,7 +196,12 @@ class ParamRefused(ValueError):
 
 
 def check_value(spec: ParamSpec, value: float) -> float:
-    """The value to store, or ParamRefused with the allowed range."""
+    """The value to store, or ParamRefused with the allowed range (in MAVLink units).
+
+    Not a second rule: the range is the declaration's (scaled), and :meth:`ParamTable.set` then holds the
+    new group to usv_common.params' one rule (``check``).  What this adds is the link's part: PARAM_SET
+    carries a float32, so a boundary value may arrive a hair outside and is taken as the boundary.
+    """
     meta = info(spec)
     if not math.isfinite(value):
         raise ParamRefused(f"{value} is not a number")
