@@ -1,4 +1,5 @@
-"""A simple battery: charge drawn by the motors and the electronics, voltage falling with charge and sagging with current.
+"""A simple battery: charge drawn by the motors and the electronics, voltage falling with charge and
+sagging with current.
 
 * current (A) = IDLE_CURRENT_A + SIM_BATT_MAX_A x thrust fraction, the thrust
   fraction being (surge speed / top speed)^2 while the motors run (a hull's

@@ -26,11 +26,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any, Mapping, Sequence, TypeVar
+from typing import Any, TypeVar
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import yaml
 
+from sim_vehicle.errors import SimVehicleError
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullParams
 from sim_vehicle.link import Link
@@ -38,7 +40,7 @@ from sim_vehicle.params import ParamTable, ServerParams, apply_stored, read_para
 from sim_vehicle.server import Home, VehicleServer
 from sim_vehicle.vehicle import SimVehicle, close_all, initial_state, run
 from usv_common.clock import MonotonicClock
-from usv_common.errors import ConfigError, UsvError
+from usv_common.errors import ConfigError
 from usv_common.params import build
 
 log = logging.getLogger(__name__)
@@ -48,10 +50,6 @@ DEFAULT_LINK = "tcpin:127.0.0.1:5760"     # ArduPilot SITL's main port for insta
 PORT_STRIDE = 10                          # ports per instance, as ArduPilot SITL
 AUTOPILOT_SECTION = "autopilot"           # config key holding ServerParams overrides
 _PORTED = re.compile(r"^(?P<scheme>udpin|udpout|udp|udpbcast|tcpin|tcp):(?P<host>[^:]+):(?P<port>\d+)$")
-
-
-class SimVehicleError(UsvError):
-    """Base class of errors raised deliberately by sim_vehicle's CLI."""
 
 
 class SimConfigError(SimVehicleError, ConfigError):
@@ -279,7 +277,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     links: list[Link] = []
     try:
         vehicles = []
-        for spec, (table, store) in zip(specs, booted):
+        for spec, (table, store) in zip(specs, booted, strict=True):
             link = Link(spec.link, table.sysid)
             links.append(link)
             origin = GeoOrigin(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_m)
@@ -298,7 +296,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     log.info("stopped after %d ticks (%.1f s simulated): %d late, %d resyncs, max lateness %.4f s",
              stats.ticks, stats.ticks / autopilot.sim_rate_hz, stats.late_ticks, stats.resyncs,
              stats.max_lateness_s)
-    for vehicle, link in zip(vehicles, links):
+    for vehicle, link in zip(vehicles, links, strict=True):
         log.info("sysid %d: %s; %s", vehicle.server.sysid, vehicle.server.stats, link.stats)
     return 0
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from sim_vehicle.errors import SimValueError
+
 WGS84_A_M = 6378137.0                      # semi-major axis
 WGS84_F = 1.0 / 298.257223563              # flattening
 _WGS84_E2 = WGS84_F * (2.0 - WGS84_F)      # first eccentricity squared
@@ -34,11 +36,11 @@ class GeoOrigin:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lat_deg) and -90.0 < self.lat_deg < 90.0):
-            raise ValueError(f"GeoOrigin.lat_deg: expected a latitude in (-90, 90) deg, got {self.lat_deg!r}")
+            raise SimValueError(f"GeoOrigin.lat_deg: expected a latitude in (-90, 90) deg, got {self.lat_deg!r}")
         if not (math.isfinite(self.lon_deg) and -180.0 <= self.lon_deg <= 180.0):
-            raise ValueError(f"GeoOrigin.lon_deg: expected a longitude in [-180, 180] deg, got {self.lon_deg!r}")
+            raise SimValueError(f"GeoOrigin.lon_deg: expected a longitude in [-180, 180] deg, got {self.lon_deg!r}")
         if not math.isfinite(self.alt_m):
-            raise ValueError(f"GeoOrigin.alt_m: expected a finite height, got {self.alt_m!r}")
+            raise SimValueError(f"GeoOrigin.alt_m: expected a finite height, got {self.alt_m!r}")
         lat = math.radians(self.lat_deg)
         w = math.sqrt(1.0 - _WGS84_E2 * math.sin(lat) ** 2)
         meridional_m = WGS84_A_M * (1.0 - _WGS84_E2) / w ** 3
@@ -59,7 +61,7 @@ class GeoOrigin:
         return (math.radians(lat_deg - self.lat_deg) * self._m_per_rad_lat,
                 math.radians(dlon_deg) * self._m_per_rad_lon)
 
-    def offset(self, bearing_deg: float, distance_m: float) -> "GeoOrigin":
+    def offset(self, bearing_deg: float, distance_m: float) -> GeoOrigin:
         """The origin moved distance_m along bearing_deg (clockwise from north), same height."""
         b = math.radians(bearing_deg)
         lat_deg, lon_deg = self.to_global(distance_m * math.cos(b), distance_m * math.sin(b))

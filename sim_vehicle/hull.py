@@ -23,8 +23,9 @@ from typing import Protocol
 
 import numpy as np
 
+from sim_vehicle.errors import SimValueError
 from usv_common.geometry import clamp, wrap_pi
-from usv_common.params import check_declared, param
+from usv_common.params import ParamError, check_declared, param
 
 # Below this |u| the sinc series 1 - u^2/6 is exact to double precision.
 _SINC_SERIES_BELOW = 1.0e-4
@@ -106,7 +107,7 @@ class HullParams:
         drift_m_s = math.hypot(self.current_north_m_s + self.wind_drift_north_m_s,
                                self.current_east_m_s + self.wind_drift_east_m_s) + self.current_variation_m_s
         if drift_m_s >= self.max_speed_m_s:
-            raise ValueError(
+            raise ParamError(
                 f"HullParams: total drift (current + its variation + wind) {drift_m_s:.3f} m/s must be below "
                 f"the hull's top speed max_speed_m_s {self.max_speed_m_s} m/s, or it cannot hold station")
 
@@ -170,12 +171,13 @@ def step(state: HullState, cmd: HullCommand, params: HullParams, dt_s: float,
     """Advance the hull by dt_s seconds under a command held constant over the step.
 
     ``current_m_s`` (north, east) overrides the params' constant current (a
-    slowly varying current, :mod:`sim_vehicle.water`).  The command is clamped to [0, max_speed] and [-max_yaw_rate, +max_yaw_rate];
-    a command with any non-finite field counts as zero speed and zero turn (stop).
-    Raises ValueError unless dt_s is finite and > 0.  Deterministic.
+    slowly varying current, :mod:`sim_vehicle.water`).  The command is clamped to
+    [0, max_speed] and [-max_yaw_rate, +max_yaw_rate]; a command with any non-finite
+    field counts as zero speed and zero turn (stop).
+    Raises SimValueError (a ValueError) unless dt_s is finite and > 0.  Deterministic.
     """
     if not (dt_s > 0.0 and math.isfinite(dt_s)):
-        raise ValueError(f"hull.step: dt_s must be finite and > 0, got {dt_s!r}")
+        raise SimValueError(f"hull.step: dt_s must be finite and > 0, got {dt_s!r}")
     v_cmd, w_cmd = cmd.speed_m_s, cmd.yaw_rate_rad_s
     if cmd.motors_off or not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
         v_cmd = w_cmd = 0.0

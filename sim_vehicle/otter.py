@@ -20,7 +20,8 @@ hull 55 kg + payload 25 kg, L = 2.0 m, B = 1.08 m, pontoon beam 0.25 m at
 y = +-0.395 m, block coefficient 0.4, CG of hull (0.2, 0, -0.2) m and payload
 (0, 0, -0.35) m, yaw radius of gyration 0.25 L, added mass Xu' = -0.1 m,
 Yv' = -1.5 m, Nr' = -1.7 Iz, Xu = -24.4 g / Umax with Umax = 6 kn, yaw time
-constant 1 s (Nr = -M66 / 1 s), sway time constant 1 s (Yv = -M22 / 1 s, MSS 2024) and quadratic yaw damping 10 |Nr|, Hoerner's 2-D
+constant 1 s (Nr = -M66 / 1 s), sway time constant 1 s (Yv = -M22 / 1 s, MSS 2024) and quadratic yaw
+damping 10 |Nr|, Hoerner's 2-D
 cross-flow coefficient (about 1.0 at B_pont / 2T = 0.64), propeller thrust
 k_pos = 0.02216 / 2 and k_neg = 0.01289 / 2 N/(rad/s)^2 each, limited by the
 bollard pulls 24.4 kgf ahead and 13.6 kgf astern for the pair, propeller lag

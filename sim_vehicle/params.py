@@ -32,10 +32,12 @@ import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from sim_vehicle.errors import SimValueError
 from sim_vehicle.hull import HullParams
 from usv_common.params import check_declared, param
 
@@ -191,7 +193,7 @@ def float32(value: float) -> float:
     return float(struct.unpack("<f", struct.pack("<f", value))[0])
 
 
-class ParamRefused(ValueError):
+class ParamRefused(SimValueError):
     """A set that is not applied; the message says why (for the STATUSTEXT)."""
 
 
@@ -273,7 +275,7 @@ def apply_stored(server: ServerParams, hull: HullParams, sysid: int, stored: Map
     for name, value in stored.items():
         index = BY_NAME.get(name)
         if index is None:
-            raise ValueError(f"{source}: {name}: unknown parameter")
+            raise SimValueError(f"{source}: {name}: unknown parameter")
         spec = TABLE[index]
         try:
             value = check_value(spec, value)
@@ -285,7 +287,7 @@ def apply_stored(server: ServerParams, hull: HullParams, sysid: int, stored: Map
             else:
                 table.set(index, value)
         except ParamRefused as exc:
-            raise ValueError(f"{source}: {name}: {exc}") from None
+            raise SimValueError(f"{source}: {name}: {exc}") from None
         table.stored[name] = value
     return table
 
@@ -310,7 +312,7 @@ def read_param_file(path: Path) -> dict[str, float]:
                 raise ValueError
             out[parts[0]] = float(parts[1])
         except ValueError:
-            raise ValueError(f"{path}:{n}: expected NAME VALUE, got {line!r}") from None
+            raise SimValueError(f"{path}:{n}: expected NAME VALUE, got {line!r}") from None
     return out
 
 

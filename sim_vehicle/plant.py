@@ -19,6 +19,7 @@ import math
 from typing import NamedTuple
 
 from sim_vehicle import otter, rate_control
+from sim_vehicle.errors import SimValueError
 from sim_vehicle.hull import HullCommand, HullParams, HullState
 from sim_vehicle.hull import step as unicycle_step
 
@@ -81,7 +82,7 @@ def step(state: PlantState, cmd: HullCommand, params: HullParams, dt_s: float,
     if not isinstance(state, OtterHull):
         return unicycle_step(state, cmd, params, dt_s, current_m_s)
     if not (dt_s > 0.0 and math.isfinite(dt_s)):
-        raise ValueError(f"plant.step: dt_s must be finite and > 0, got {dt_s!r}")
+        raise SimValueError(f"plant.step: dt_s must be finite and > 0, got {dt_s!r}")
     cur_n, cur_e = (params.current_north_m_s, params.current_east_m_s) if current_m_s is None else current_m_s
     v_cmd, w_cmd = cmd.speed_m_s, cmd.yaw_rate_rad_s
     if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):

@@ -59,13 +59,15 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
+from collections.abc import Callable, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sim_vehicle import battery, commands, guidance, guided, mission, mission_protocol, param_protocol, telemetry
 from sim_vehicle.commands import CommandArgs
 from sim_vehicle.context import NavSolution, ServerStats
+from sim_vehicle.errors import SimValueError
 from sim_vehicle.geo import GeoOrigin
 from sim_vehicle.hull import HullCommand, HullParams
 from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message
@@ -121,13 +123,14 @@ class VehicleServer:
     """
 
     def __init__(self, sysid: int, origin: GeoOrigin, hull: HullParams,
-                 params: ServerParams = ServerParams(), unix_time_at_boot_s: float = 0.0,
+                 params: ServerParams | None = None, unix_time_at_boot_s: float = 0.0,
                  stored: Mapping[str, float] | None = None,
                  param_store: Callable[[Mapping[str, float]], bool] | None = None) -> None:
         """``stored``: the values a parameter file holds (already applied to hull and params);
         ``param_store``: called with every stored value after each accepted PARAM_SET, False on failure."""
         if not 1 <= sysid <= 255:
-            raise ValueError(f"VehicleServer: sysid must be in [1, 255], got {sysid!r}")
+            raise SimValueError(f"VehicleServer: sysid must be in [1, 255], got {sysid!r}")
+        params = ServerParams() if params is None else params
         params.check()
         self.sysid = sysid
         self.origin = origin

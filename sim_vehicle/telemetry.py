@@ -17,7 +17,7 @@ turns unhealthy below BATTERY_LOW_FRACTION.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 

@@ -9,11 +9,13 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Callable, Iterable, Protocol, Sequence
+from typing import Protocol
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
 from sim_vehicle import plant, sensors, water
+from sim_vehicle.errors import SimValueError
 from sim_vehicle.hull import HullParams, HullState, observe
 from sim_vehicle.link import Link, Message
 from sim_vehicle.server import Home, NavSolution, VehicleServer, _TIME_EPS_S
@@ -40,7 +42,7 @@ class SimVehicle:
     def __init__(self, server: VehicleServer, hull: HullParams, link: MessageLink | None,
                  rng: np.random.Generator, initial: HullState) -> None:
         if hull != server.hull:
-            raise ValueError("SimVehicle: hull must be the server's (a PARAM_SET changes both through the server)")
+            raise SimValueError("SimVehicle: hull must be the server's (a PARAM_SET changes both through the server)")
         self.server = server
         self.link = link
         self.rng = rng
@@ -113,9 +115,9 @@ def run(vehicles: Sequence[SimVehicle], *, sim_rate_hz: float, speedup: float, d
     (monotonic) clock, e.g. usv_common.clock.MonotonicClock: the speed-up is applied here.
     """
     if not (sim_rate_hz > 0.0 and math.isfinite(sim_rate_hz)):
-        raise ValueError(f"run: sim_rate_hz must be finite and > 0, got {sim_rate_hz!r}")
+        raise SimValueError(f"run: sim_rate_hz must be finite and > 0, got {sim_rate_hz!r}")
     if not (speedup > 0.0 and math.isfinite(speedup)):
-        raise ValueError(f"run: speedup must be finite and > 0, got {speedup!r}")
+        raise SimValueError(f"run: speedup must be finite and > 0, got {speedup!r}")
     dt_s = 1.0 / sim_rate_hz
     wall_dt_s = dt_s / speedup
     stats = LoopStats()
