@@ -9,8 +9,12 @@ from __future__ import annotations
 import time
 from typing import Protocol
 
+from usv_common.params import ParamError
+
 
 class Clock(Protocol):
+    """The one clock protocol of every loop: seconds now, and a sleep on the same scale."""
+
     def now(self) -> float: ...
     def sleep(self, seconds: float) -> None: ...
 
@@ -31,7 +35,7 @@ class ScaledClock:
 
     def __init__(self, speedup: float = 1.0) -> None:
         if not speedup > 0.0:
-            raise ValueError(f"speedup must be > 0, got {speedup!r}")
+            raise ParamError(f"ScaledClock.speedup: must be > 0, got {speedup!r}")
         self.speedup = speedup
         self._t0 = time.monotonic()
 

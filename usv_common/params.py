@@ -20,7 +20,8 @@ import functools
 import math
 import reprlib
 import typing
-from typing import Any, Mapping, TypeVar
+from collections.abc import Mapping
+from typing import Any, TypeVar
 
 from usv_common.errors import ConfigError, UsvError
 
