@@ -32,7 +32,7 @@ from onboard.virtual_leader import LeaderParams
 from sim_vehicle.hull import HullParams
 from usv_common.errors import ConfigError, FormationError
 from usv_common.geo import Origin
-from usv_common.params import brief, build, read_yaml
+from usv_common.params import brief, build, judge, read_yaml
 from usv_common.vessel import VesselLimits
 from usv_common.virtual_structure import Shape, check_scale, check_shape
 
@@ -219,26 +219,21 @@ class _Reader:
             if default is None:
                 raise ConfigError(self.source, self._k(k), "missing required key")
             return default
-        v = self.data[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-            raise ConfigError(self.source, self._k(k), f"expected a finite number, got {brief(v)}")
-        v = float(v)
-        if (lo is not None and v < lo) or (hi is not None and v > hi):
-            rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-            raise ConfigError(self.source, self._k(k), f"{brief(v)} is out of range, allowed {rng}")
-        return v
+        return float(self._judged(k, float, lo, hi))
 
     def integer(self, k: str, default: int | None = None, lo: int | None = None, hi: int | None = None) -> int:
         if k not in self.data:
             if default is None:
                 raise ConfigError(self.source, self._k(k), "missing required key")
             return default
-        v = self.data[k]
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ConfigError(self.source, self._k(k), f"expected an integer, got {brief(v)}")
-        if (lo is not None and v < lo) or (hi is not None and v > hi):
-            raise ConfigError(self.source, self._k(k), f"{brief(v)} is out of range, allowed [{lo}, {hi}]")
-        return v
+        return int(self._judged(k, int, lo, hi))
+
+    def _judged(self, k: str, typ: type, lo: float | None, hi: float | None) -> Any:
+        """The value of key k held to the one parameter rule (usv_common.params.judge), or ConfigError."""
+        value, why = judge(typ, {"min": lo, "max": hi, "unit": ""}, self.data[k])
+        if why is not None:
+            raise ConfigError(self.source, self._k(k), why)
+        return value
 
     def text(self, k: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
         if k not in self.data:

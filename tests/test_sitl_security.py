@@ -127,7 +127,7 @@ def test_attacker_gets_nothing_accepted_by_a_signed_fleet(tmp_path):
 BAD = {
     "yaml_syntax": ("formation: [unclosed\n", "YAML syntax error"),
     "unknown_key": ("colour: red\n", "unknown key"),
-    "wrong_type": ("duration_s: soon\n", "expected a finite number"),
+    "wrong_type": ("duration_s: soon\n", "duration_s: expected a number in [0.1, 1000000.0], got 'soon'"),
     "out_of_range": ("params: {leader: {c1: 99}}\n", "out of range"),
     "eq11": ("params: {leader: {r0_m: 8}}\n", "eq. 11"),
 }

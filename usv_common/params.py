@@ -74,31 +74,33 @@ def judge(typ: Any, meta: Mapping[str, Any], value: Any) -> tuple[Any, str | Non
     quotes the value as given (``99``, not the coerced ``99.0``).
     """
     given = value
+    rng = _range_text(meta)
+    within = f" in {rng}" if rng != "any value" else ""
     if typ is bool:
         if not isinstance(value, bool):
             return value, f"expected true or false, got {brief(value)}"
         return value, None
     if typ is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            return value, f"expected an integer in {_range_text(meta)}, got {brief(value)}"
+            return value, f"expected an integer{within}, got {brief(value)}"
     elif typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return value, f"expected a number in {_range_text(meta)}, got {brief(value)}"
+            return value, f"expected a number{within}, got {brief(value)}"
         value = float(value)
         if not math.isfinite(value):
-            return value, f"expected a finite number in {_range_text(meta)}, got {brief(value)}"
+            return value, f"expected a finite number{within}, got {brief(value)}"
     elif typ is str:
         if not isinstance(value, str):
-            return value, f"expected a string ({_range_text(meta)}), got {brief(value)}"
+            return value, f"expected a string{f' ({rng})' if within else ''}, got {brief(value)}"
         choices = meta.get("choices")
         if choices is not None and value not in choices:
-            return value, f"expected {_range_text(meta)}, got {brief(value)}"
+            return value, f"expected {rng}, got {brief(value)}"
         return value, None
     else:  # pragma: no cover - declarations are ours
         raise TypeError(f"unsupported parameter type {typ!r}")
     lo, hi = meta.get("min"), meta.get("max")
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        return value, f"{brief(given)} is out of range, allowed {_range_text(meta)}"
+        return value, f"{brief(given)} is out of range, allowed {rng}"
     return value, None
 
 

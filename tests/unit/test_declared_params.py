@@ -1,5 +1,5 @@
-"""One declared-parameter checker: a group built in code, loaded from YAML or set over MAVLink is held to
-the same rule (usv_common.params.judge) and refused with the same reason."""
+"""One declared-parameter checker: a group built in code or loaded from YAML, and a scenario's own keys,
+are held to the same rule (usv_common.params.judge) and refused with the same reason."""
 from __future__ import annotations
 
 import dataclasses
@@ -10,6 +10,7 @@ import pytest
 
 from sim_vehicle.hull import HullParams
 from sim_vehicle.params import ServerParams
+from groundstation.scenario import parse_scenario
 from usv_common.errors import ConfigError, UsvError
 from usv_common.params import ParamError, build, check_declared
 
@@ -49,3 +50,23 @@ def test_a_value_on_the_boundary_is_accepted_and_coerced() -> None:
     hull = build(HullParams, {"max_speed_m_s": 20, "current_seed": 0}, "cfg.yaml")
     assert hull.max_speed_m_s == 20.0 and isinstance(hull.max_speed_m_s, float)
     assert hull.current_seed == 0 and isinstance(hull.current_seed, int)
+
+
+MINIMAL_SCENARIO: dict[str, Any] = {
+    "duration_s": 10, "formation": {"shapes": {"triangle": [[5, 0], [0, 5], [0, -5]]}},
+    "vessels": {"start": {"random": {"x_m": [-20, 20], "y_m": [-25, 25], "min_spacing_m": 3.0}}},
+    "path": {"type": "line"}}
+
+
+@pytest.mark.parametrize("override, key, reason", [
+    ({"duration_s": "soon"}, "duration_s", "expected a number in [0.1, 1000000.0], got 'soon'"),
+    ({"duration_s": 0}, "duration_s", "0 is out of range, allowed [0.1, 1000000.0]"),
+    ({"seed": 1.5}, "seed", "expected an integer in [0, 4294967295], got 1.5"),
+    ({"seed": -1}, "seed", "-1 is out of range, allowed [0, 4294967295]"),
+])
+def test_a_scenario_key_outside_the_parameter_groups_is_held_to_the_same_rule(
+        override: dict[str, Any], key: str, reason: str) -> None:
+    data = {**MINIMAL_SCENARIO, **override}
+    with pytest.raises(ConfigError) as refused:
+        parse_scenario(data, "s.yaml")
+    assert str(refused.value) == f"s.yaml: {key}: {reason}"
