@@ -30,16 +30,16 @@ import logging
 import math
 import os
 import struct
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from sim_vehicle.errors import SimValueError
 from sim_vehicle.hull import HullParams
-
-if TYPE_CHECKING:
-    from sim_vehicle.server import VehicleServer
+from usv_common.params import check_declared, param
 
 log = logging.getLogger(__name__)
 
@@ -47,55 +47,42 @@ PARAM_ID_LEN = 16                    # chars of PARAM_VALUE.param_id
 SYSID_THISMAV = "SYSID_THISMAV"
 
 
-def _param(default: float, unit: str, lo: float, hi: float, doc: str) -> Any:
-    """Declare one parameter: default, unit, inclusive range [lo, hi], meaning."""
-    return field(default=default, metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
-
-
 @dataclass(frozen=True)
 class ServerParams:
     """Autopilot parameters of the simulated vessel (ArduPilot names in the docs)."""
 
-    guid_timeout_s: float = _param(3.0, "s", 0.1, 60.0,
+    guid_timeout_s: float = param(3.0, "s", 0.1, 60.0,
                                    "GUID_TIMEOUT: stop when speed/turn targets stop for this long")
-    loit_radius_m: float = _param(2.0, "m", 0.0, 100.0, "LOIT_RADIUS: loiter holds station within this")
-    loiter_speed_gain_1_s: float = _param(0.5, "1/s", 0.01, 10.0,
+    loit_radius_m: float = param(2.0, "m", 0.0, 100.0, "LOIT_RADIUS: loiter holds station within this")
+    loiter_speed_gain_1_s: float = param(0.5, "1/s", 0.01, 10.0,
                                           "LOIT_SPEED_GAIN: loiter speed per metre outside the radius")
-    wp_speed_m_s: float = _param(2.0, "m/s", 0.1, 20.0, "WP_SPEED: cap on guided speed targets and waypoint speed")
-    wp_radius_m: float = _param(2.0, "m", 0.1, 100.0,
+    wp_speed_m_s: float = param(2.0, "m/s", 0.1, 20.0, "WP_SPEED: cap on guided speed targets and waypoint speed")
+    wp_radius_m: float = param(2.0, "m", 0.1, 100.0,
                                 "WP_RADIUS: a position target is reached within this distance")
-    rtl_speed_m_s: float = _param(0.0, "m/s", 0.0, 20.0, "RTL_SPEED: speed home in RTL; 0 = WP_SPEED")
-    mis_done_behave: int = _param(0, "-", 0, 1, "MIS_DONE_BEHAVE: at the end of an AUTO mission 0 hold, 1 loiter")
-    heading_gain_1_s: float = _param(1.5, "1/s", 0.05, 20.0,
+    rtl_speed_m_s: float = param(0.0, "m/s", 0.0, 20.0, "RTL_SPEED: speed home in RTL; 0 = WP_SPEED")
+    mis_done_behave: int = param(0, "-", 0, 1, "MIS_DONE_BEHAVE: at the end of an AUTO mission 0 hold, 1 loiter")
+    heading_gain_1_s: float = param(1.5, "1/s", 0.05, 20.0,
                                      "ATC_STR_ANG_P: turn rate per radian of heading error")
-    fs_gcs_enable: int = _param(0, "-", 0, 2, "FS_GCS_ENABLE: 0 off, 1 on, 2 on but AUTO continues")
-    fs_gcs_timeout_s: float = _param(5.0, "s", 2.0, 120.0,
+    fs_gcs_enable: int = param(0, "-", 0, 2, "FS_GCS_ENABLE: 0 off, 1 on, 2 on but AUTO continues")
+    fs_gcs_timeout_s: float = param(5.0, "s", 2.0, 120.0,
                                      "FS_GCS_TIMEOUT: no heartbeat from SYSID_MYGCS for this long is a GCS loss")
-    fs_timeout_s: float = _param(1.5, "s", 1.0, 100.0,
+    fs_timeout_s: float = param(1.5, "s", 1.0, 100.0,
                                  "FS_TIMEOUT: a failsafe condition must persist this long before FS_ACTION")
-    fs_action: int = _param(2, "-", 0, 6, "FS_ACTION: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL or RTL, "
+    fs_action: int = param(2, "-", 0, 6, "FS_ACTION: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL or RTL, "
                                           "4 SmartRTL or HOLD, 5 disarm, 6 LOITER or HOLD")
-    sysid_mygcs: int = _param(255, "-", 1, 255, "SYSID_MYGCS: the GCS whose heartbeats keep the GCS failsafe off")
-    batt_capacity_mah: int = _param(10000, "mAh", 1, 1000000, "BATT_CAPACITY: battery capacity")
-    battery_voltage_v: float = _param(12.6, "V", 0.0, 60.0, "SIM_BATT_VOLTAGE: voltage of the full battery at rest")
-    batt_max_current_a: float = _param(20.0, "A", 0.0, 500.0,
+    sysid_mygcs: int = param(255, "-", 1, 255, "SYSID_MYGCS: the GCS whose heartbeats keep the GCS failsafe off")
+    batt_capacity_mah: int = param(10000, "mAh", 1, 1000000, "BATT_CAPACITY: battery capacity")
+    battery_voltage_v: float = param(12.6, "V", 0.0, 60.0, "SIM_BATT_VOLTAGE: voltage of the full battery at rest")
+    batt_max_current_a: float = param(20.0, "A", 0.0, 500.0,
                                        "SIM_BATT_MAX_A: motor current at full thrust (idle draw comes on top)")
-    batt_resistance_ohm: float = _param(0.05, "Ohm", 0.0, 1.0, "SIM_BATT_RES: internal resistance (voltage sag)")
-    stream_rate_hz: float = _param(1.0, "Hz", 0.05, 50.0,
+    batt_resistance_ohm: float = param(0.05, "Ohm", 0.0, 1.0, "SIM_BATT_RES: internal resistance (voltage sag)")
+    stream_rate_hz: float = param(1.0, "Hz", 0.05, 50.0,
                                    "default rate of each telemetry message (ArduPilot SRn_* groups)")
-    sim_rate_hz: float = _param(50.0, "Hz", 5.0, 1000.0, "physics and autopilot rate, in simulated time")
+    sim_rate_hz: float = param(50.0, "Hz", 5.0, 1000.0, "physics and autopilot rate, in simulated time")
 
     def check(self) -> None:
-        """Raise ValueError naming the field when a value is non-finite or out of range."""
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ValueError(f"ServerParams.{f.name}: expected a finite number, got {value!r}")
-            if f.type in ("int", int) and value != int(value):
-                raise ValueError(f"ServerParams.{f.name}: expected an integer, got {value!r}")
-            if not lo <= value <= hi:
-                raise ValueError(f"ServerParams.{f.name}: {value!r} is out of range, allowed [{lo}, {hi}] {unit}")
+        """Raise ValueError (ParamError) naming the field when a value does not fit its declaration."""
+        check_declared(self)
 
 
 @dataclass(frozen=True)
@@ -206,12 +193,17 @@ def float32(value: float) -> float:
     return float(struct.unpack("<f", struct.pack("<f", value))[0])
 
 
-class ParamRefused(ValueError):
+class ParamRefused(SimValueError):
     """A set that is not applied; the message says why (for the STATUSTEXT)."""
 
 
 def check_value(spec: ParamSpec, value: float) -> float:
-    """The value to store, or ParamRefused with the allowed range."""
+    """The value to store, or ParamRefused with the allowed range (in MAVLink units).
+
+    Not a second rule: the range is the declaration's (scaled), and :meth:`ParamTable.set` then holds the
+    new group to usv_common.params' one rule (``check``).  What this adds is the link's part: PARAM_SET
+    carries a float32, so a boundary value may arrive a hair outside and is taken as the boundary.
+    """
     meta = info(spec)
     if not math.isfinite(value):
         raise ParamRefused(f"{value} is not a number")
@@ -283,7 +275,7 @@ def apply_stored(server: ServerParams, hull: HullParams, sysid: int, stored: Map
     for name, value in stored.items():
         index = BY_NAME.get(name)
         if index is None:
-            raise ValueError(f"{source}: {name}: unknown parameter")
+            raise SimValueError(f"{source}: {name}: unknown parameter")
         spec = TABLE[index]
         try:
             value = check_value(spec, value)
@@ -295,7 +287,7 @@ def apply_stored(server: ServerParams, hull: HullParams, sysid: int, stored: Map
             else:
                 table.set(index, value)
         except ParamRefused as exc:
-            raise ValueError(f"{source}: {name}: {exc}") from None
+            raise SimValueError(f"{source}: {name}: {exc}") from None
         table.stored[name] = value
     return table
 
@@ -320,7 +312,7 @@ def read_param_file(path: Path) -> dict[str, float]:
                 raise ValueError
             out[parts[0]] = float(parts[1])
         except ValueError:
-            raise ValueError(f"{path}:{n}: expected NAME VALUE, got {line!r}") from None
+            raise SimValueError(f"{path}:{n}: expected NAME VALUE, got {line!r}") from None
     return out
 
 
@@ -347,44 +339,3 @@ def param_id(raw: Any) -> str:
     """PARAM_*.param_id as a name: NUL-padded up to 16 chars (pymavlink gives str or bytes)."""
     text = raw.decode("ascii", "replace") if isinstance(raw, (bytes, bytearray)) else str(raw)
     return text.split("\x00", 1)[0]
-
-
-def on_param_request_list(srv: VehicleServer, msg: Any) -> None:
-    if srv.for_us(msg.target_system, msg.target_component):
-        srv.queue_param_list()      # sent a few per tick, as ArduPilot paces them
-
-
-def on_param_request_read(srv: VehicleServer, msg: Any) -> None:
-    """By index when param_index >= 0, else by name; nothing for an unknown one (as ArduPilot)."""
-    if not srv.for_us(msg.target_system, msg.target_component):
-        return
-    index = msg.param_index if msg.param_index >= 0 else BY_NAME.get(param_id(msg.param_id), -1)
-    if not 0 <= index < len(TABLE):
-        srv.stats.params_unknown += 1
-        return
-    srv.send(param_value(srv.table, index))
-
-
-def on_param_set(srv: VehicleServer, msg: Any) -> None:
-    """Apply, store and echo a set; a refusal is echoed with the old value and a STATUSTEXT."""
-    if not srv.for_us(msg.target_system, msg.target_component):
-        return
-    name = param_id(msg.param_id)
-    index = BY_NAME.get(name)
-    if index is None:
-        srv.stats.params_unknown += 1    # ArduPilot ignores a set of a parameter it does not have
-        return
-    try:
-        srv.table.set(index, float(msg.param_value))
-    except ParamRefused as exc:
-        srv.stats.params_refused += 1
-        srv.statustext(mavlink2.MAV_SEVERITY_WARNING, f"Param write denied ({name}): {exc}")
-        srv.send(param_value(srv.table, index))
-        return
-    srv.params, srv.hull = srv.table.server, srv.table.hull
-    log.info("sysid %d: %s set to %g", srv.sysid, name, srv.table.value(index))
-    if TABLE[index].reboot:
-        srv.statustext(mavlink2.MAV_SEVERITY_INFO, f"{name} takes effect at the next start")
-    if srv.param_store is not None and not srv.param_store(srv.table.stored):
-        srv.statustext(mavlink2.MAV_SEVERITY_WARNING, "Parameter save failed")
-    srv.send(param_value(srv.table, index))

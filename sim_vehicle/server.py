@@ -11,8 +11,11 @@ Layers, each usable alone:
 * :class:`~sim_vehicle.link.Link` - one MAVLink 2 connection;
   :class:`~sim_vehicle.vehicle.SimVehicle` and :func:`~sim_vehicle.vehicle.run` -
   one hull on its link and the fixed-rate loop;
-  :mod:`sim_vehicle.params` - the parameter table and protocol;
+  :mod:`sim_vehicle.params` - the parameter table, :mod:`sim_vehicle.param_protocol` its
+  MAVLink protocol; :mod:`sim_vehicle.mission_protocol` - the mission messages;
   :mod:`sim_vehicle.telemetry` - the message builders; :mod:`sim_vehicle.battery`.
+* :class:`~sim_vehicle.context.Autopilot` - what those handler modules may see of the
+  server: they take it, not the server class, so none of them imports the server.
 
 Frames and units: the local frame is the vehicle's own EKF origin (= its home),
 x north (m), y east (m), yaw clockwise from north (rad), yaw rate positive
@@ -56,19 +59,23 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
+from collections.abc import Callable, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim_vehicle import battery, commands, guidance, guided, mission, telemetry
-from sim_vehicle import params as parameters
+from sim_vehicle import battery, commands, guidance, guided, mission, mission_protocol, param_protocol, telemetry
 from sim_vehicle.commands import CommandArgs
+from sim_vehicle.context import NavSolution, ServerStats
+from sim_vehicle.errors import SimValueError
 from sim_vehicle.geo import GeoOrigin
-from sim_vehicle.hull import HullCommand, HullParams, wrap_pi
-from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message, RateLimitedWarning
+from sim_vehicle.hull import HullCommand, HullParams
+from sim_vehicle.link import COMPONENT_ID, WARN_INTERVAL_S, Message
 from sim_vehicle.modes import (FAILSAFE_MODES, INITIAL_MODE, SIMULATED_MODES, FailsafeAction, GcsFailsafe, Mode,
                                Submode, gcs_failsafe_step)
-from sim_vehicle.params import ParamTable, ServerParams
+from sim_vehicle.params import ParamTable, ServerParams, param_value
+from usv_common.geometry import wrap_pi
+from usv_common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 
@@ -107,40 +114,6 @@ class Home:
     heading_deg: float = 353.0
 
 
-@dataclass(frozen=True)
-class NavSolution:
-    """The autopilot's estimate of its state in its local frame (what an EKF would give).
-
-    Position x_m north, y_m east (m) from the EKF origin; yaw_rad cw from north;
-    speed_m_s surge through the water; yaw_rate_rad_s + clockwise; ground
-    velocity vel_north_m_s, vel_east_m_s (m/s, includes drift).
-    """
-
-    x_m: float
-    y_m: float
-    yaw_rad: float
-    speed_m_s: float = 0.0
-    yaw_rate_rad_s: float = 0.0
-    vel_north_m_s: float = 0.0
-    vel_east_m_s: float = 0.0
-
-
-@dataclass
-class ServerStats:
-    """Counters of what the server received and refused."""
-
-    received: int = 0
-    unknown_type: int = 0
-    not_for_us: int = 0
-    handler_errors: int = 0
-    targets_accepted: int = 0
-    targets_ignored: int = 0
-    targets_dropped: int = 0
-    guided_timeouts: int = 0
-    params_unknown: int = 0
-    params_refused: int = 0
-
-
 class VehicleServer:
     """ArduPilot Rover's MAVLink behaviour, without sockets, clock or physics.
 
@@ -150,13 +123,14 @@ class VehicleServer:
     """
 
     def __init__(self, sysid: int, origin: GeoOrigin, hull: HullParams,
-                 params: ServerParams = ServerParams(), unix_time_at_boot_s: float = 0.0,
+                 params: ServerParams | None = None, unix_time_at_boot_s: float = 0.0,
                  stored: Mapping[str, float] | None = None,
                  param_store: Callable[[Mapping[str, float]], bool] | None = None) -> None:
         """``stored``: the values a parameter file holds (already applied to hull and params);
         ``param_store``: called with every stored value after each accepted PARAM_SET, False on failure."""
         if not 1 <= sysid <= 255:
-            raise ValueError(f"VehicleServer: sysid must be in [1, 255], got {sysid!r}")
+            raise SimValueError(f"VehicleServer: sysid must be in [1, 255], got {sysid!r}")
+        params = ServerParams() if params is None else params
         params.check()
         self.sysid = sysid
         self.origin = origin
@@ -173,7 +147,7 @@ class VehicleServer:
         self.mission = mission.Mission(mission.Waypoint(round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7)))
         self.unix_time_at_boot_s = unix_time_at_boot_s
         self.stats = ServerStats()
-        self._warn = RateLimitedWarning(WARN_INTERVAL_S, log)
+        self._warn = RateLimitedLog(log, WARN_INTERVAL_S)
         self.mode = INITIAL_MODE
         self.armed = False
         self.submode = Submode.STOP
@@ -197,10 +171,11 @@ class VehicleServer:
             "SET_POSITION_TARGET_LOCAL_NED": lambda msg, now_s: guided.on_set_position_target_local_ned(
                 self, msg, now_s),
             "REQUEST_DATA_STREAM": self._on_request_data_stream,
-            "PARAM_REQUEST_LIST": lambda msg, now_s: parameters.on_param_request_list(self, msg),
-            "PARAM_REQUEST_READ": lambda msg, now_s: parameters.on_param_request_read(self, msg),
-            "PARAM_SET": lambda msg, now_s: parameters.on_param_set(self, msg),
-            **{name: lambda msg, now_s: mission.on_message(self, msg, now_s) for name in mission.MESSAGES},
+            "PARAM_REQUEST_LIST": lambda msg, now_s: param_protocol.on_param_request_list(self, msg),
+            "PARAM_REQUEST_READ": lambda msg, now_s: param_protocol.on_param_request_read(self, msg),
+            "PARAM_SET": lambda msg, now_s: param_protocol.on_param_set(self, msg),
+            **{name: lambda msg, now_s: mission_protocol.on_message(self, msg, now_s)
+               for name in mission_protocol.MESSAGES},
         }
         self._commands: dict[int, commands.Handler] = dict(commands.COMMANDS)
         self._submodes: dict[Submode, Callable[[float, NavSolution], HullCommand]] = {
@@ -227,7 +202,8 @@ class VehicleServer:
             handler(msg, now_s)
         except Exception:  # one bad message must not stop the vehicle
             self.stats.handler_errors += 1
-            self._warn.warn(now_s, "sysid %d: handler for %s failed", self.sysid, msg.get_type(), exc_info=True)
+            self._warn.warn(now_s, "handler", "sysid %d: handler for %s failed", self.sysid, msg.get_type(),
+                            exc_info=True)
 
     def for_us(self, target_system: int, target_component: int | None = None) -> bool:
         """MAVLink routing: act on messages addressed to us or broadcast (0)."""
@@ -266,7 +242,8 @@ class VehicleServer:
                 result = handler(self, args, now_s)
             except Exception:  # answer FAILED rather than leave the sender waiting
                 self.stats.handler_errors += 1
-                self._warn.warn(now_s, "sysid %d: command %d failed", self.sysid, args.command, exc_info=True)
+                self._warn.warn(now_s, "command", "sysid %d: command %d failed", self.sysid, args.command,
+                                exc_info=True)
                 result = RESULT_FAILED
         self._ack(args.command, result, args.source_system, args.source_component)
 
@@ -409,8 +386,8 @@ class VehicleServer:
         return self._nav
 
     def warn(self, now_s: float, fmt: str, *args: object) -> None:
-        """A rate-limited warning (a flood of bad input must not flood the log)."""
-        self._warn.warn(now_s, fmt, *args)
+        """A rate-limited warning, limited per format (a flood of bad input must not flood the log)."""
+        self._warn.warn(now_s, fmt, fmt, *args)
 
     def set_destination(self, frame: int, x_m: float, y_m: float, nav: NavSolution) -> None:
         if frame == mavlink2.MAV_FRAME_LOCAL_NED:
@@ -517,7 +494,7 @@ class VehicleServer:
             self._outbox.append(mavlink2.MAVLink_mission_item_reached_message(m.current))
             if m.current < len(m.items):
                 m.current += 1
-                self._outbox.append(mission.mission_current(self, now_s, nav))
+                self._outbox.append(mission_protocol.mission_current(self, now_s, nav))
                 self.mission_changed(now_s)
                 return self._submodes[self.submode](now_s, nav)
             self.statustext(mavlink2.MAV_SEVERITY_INFO, "Mission Complete")
@@ -555,7 +532,7 @@ class VehicleServer:
             self._nav = nav
         out, self._outbox = self._outbox, []
         queue, self._param_queue = self._param_queue[:PARAMS_PER_TICK], self._param_queue[PARAMS_PER_TICK:]
-        out.extend(parameters.param_value(self.table, i) for i in queue)
+        out.extend(param_value(self.table, i) for i in queue)
         for msg_id, interval in self._interval_s.items():
             if interval is None or now_s + _TIME_EPS_S < self._next_due_s[msg_id]:
                 continue
