@@ -170,7 +170,7 @@ def brief(value: Any) -> str:
     return text if len(text) <= BRIEF_MAX_CHARS else text[:BRIEF_MAX_CHARS - 3] + "..."
 
 
-class _Refused(Exception):
+class _Refused(UsvError):
     """Raised inside the YAML loader; read_yaml turns it into a ConfigError with the line."""
 
     def __init__(self, reason: str, mark: Any) -> None:

@@ -16,11 +16,7 @@ PACKAGES = ("usv_common", "onboard", "planner", "groundstation", "usv_cli", "sim
             "sim_vehicle")
 
 # modules whose errors are being moved under UsvError by their owners (strict: remove the mark once fixed)
-PENDING = {
-    "usv_common.params": "issue 13: _Refused is being moved under UsvError with the one parameter checker",
-    "sim_vehicle.cli": "issue 13: SimVehicleError is being moved under UsvError with the server split",
-    "sim_vehicle.params": "issue 13: ParamRefused is being moved under UsvError with the one parameter checker",
-}
+PENDING: dict[str, str] = {}
 
 
 def module_names() -> list[str]:
