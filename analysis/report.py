@@ -71,17 +71,21 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
         + (f"  (worst seed {m['worst_separation_seed']})" if "runs" in m else ""),
     ]
     if m.get("min_obstacle_clearance_m") is not None:
-        lines.append(f"  obstacle clearance {format_value(m['min_obstacle_clearance_m'], 'm', 2)} (hull centre to obstacle edge)")
+        clearance = format_value(m["min_obstacle_clearance_m"], "m", 2)
+        lines.append(f"  obstacle clearance {clearance} (hull centre to obstacle edge)")
         av = m.get("avoidance_formation_error_m")
         if av:
-            lines.append(f"  formation error near obstacles  max {format_value(av['max'], 'm')}  rms {format_value(av['rms'], 'm')}")
+            lines.append(f"  formation error near obstacles  max {format_value(av['max'], 'm')}  "
+                         f"rms {format_value(av['rms'], 'm')}")
     if m.get("reached_goal") is not None:
-        lines.append(f"  reached goal       {format_value(m['reached_goal'])}  after {format_value(m['time_to_goal_s'], 's', 1)}")
+        lines.append(f"  reached goal       {format_value(m['reached_goal'])}  "
+                     f"after {format_value(m['time_to_goal_s'], 's', 1)}")
     if "runs" not in m:
         if m["settle_times_s"]:
             lines.append("  settle after changes " + ", ".join(format_value(x, "s", 1) for x in m["settle_times_s"]))
         if m["final_distances_m"]:
-            lines.append("  final distances    " + ", ".join(f"{k}: {v:.2f} m" for k, v in m["final_distances_m"].items()))
+            lines.append("  final distances    "
+                         + ", ".join(f"{k}: {v:.2f} m" for k, v in m["final_distances_m"].items()))
         for e in m.get("schedule_refusals", []):
             lines.append(f"  refused: {e}")
         for e in m.get("encounters", []):
@@ -94,7 +98,8 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
     rx, rxp, late = m.get("receiver_error_m"), m.get("receiver_pair_error_m"), m.get("late_formation_error_m")
     if rx and rx.get("rms") and late:
         # with a real receiver the formation error is read beside what the receivers cause
-        lines.append(f"  late formation err max {format_value(late['max'], 'm')}  rms {format_value(late['rms'], 'm')}  "
+        lines.append(f"  late formation err max {format_value(late['max'], 'm')}  "
+                     f"rms {format_value(late['rms'], 'm')}  "
                      f"(last half; receivers: fix error rms {format_value(rx['rms'], 'm')}, "
                      f"pair distance error rms {format_value(rxp['rms'] if rxp else None, 'm')})")
     return lines

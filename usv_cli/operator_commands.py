@@ -55,13 +55,16 @@ def _shape_args(p: argparse.ArgumentParser) -> None:
 def _scale_args(p: argparse.ArgumentParser) -> None:
     lo, hi = _scale_range()
     p.add_argument("l", type=_number(lo, hi, "scale"),
-                   help=f"the new scale l of eq. 6, in [{lo:g}, {hi:g}] (refused outside what eq. 11 and the mission allow)")
+                   help=f"the new scale l of eq. 6, in [{lo:g}, {hi:g}] "
+                        "(refused outside what eq. 11 and the mission allow)")
     _gs_arg(p)
 
 
 def _goto_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("x", type=_number(-math.inf, math.inf, "X"), help="goal north of the formation origin (m), or latitude with --latlon (deg)")
-    p.add_argument("y", type=_number(-math.inf, math.inf, "Y"), help="goal east of the formation origin (m), or longitude with --latlon (deg)")
+    p.add_argument("x", type=_number(-math.inf, math.inf, "X"),
+                   help="goal north of the formation origin (m), or latitude with --latlon (deg)")
+    p.add_argument("y", type=_number(-math.inf, math.inf, "Y"),
+                   help="goal east of the formation origin (m), or longitude with --latlon (deg)")
     p.add_argument("--latlon", action="store_true", help="X Y are latitude and longitude in degrees")
     _gs_arg(p)
 
@@ -221,12 +224,13 @@ def cmd_status(args: argparse.Namespace) -> int:
             print(f"{'slot':>4} {'sysid':>5} {'mode':>8} {'armed':>5} {'link s':>6} {'north m':>8} {'east m':>8} "
                   f"{'speed':>6} {'track m':>7} {'nbr err m':>9} {'drift m/s':>9} {'from':>4}")
             for r in rows:
-                def f(key: str, fmt: str) -> str:
+                def f(key: str, fmt: str, r: dict[str, Any] = r) -> str:
                     v = r[key]
                     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
                 mode = MODE_NAMES.get(r["mode"], str(r["mode"])) if r["mode"] is not None else "-"
                 print(f"{f('slot', 'd'):>4} {r['sysid']:>5} {mode:>8} {('yes' if r['armed'] else 'no'):>5} "
-                      f"{f('link_age_s', '.1f'):>6} {f('x_m', '.1f'):>8} {f('y_m', '.1f'):>8} {f('speed_m_s', '.2f'):>6} "
+                      f"{f('link_age_s', '.1f'):>6} {f('x_m', '.1f'):>8} {f('y_m', '.1f'):>8} "
+                      f"{f('speed_m_s', '.2f'):>6} "
                       f"{f('tracking_error_m', '.2f'):>7} {f('neighbour_error_m', '.2f'):>9} {_drift_text(r)}"
                       + ("  LOST" if r["lost"] else "") + ("  OUTSIDE FENCE" if (r["health"] or 0) & 32 else "")
                       + ("  OPERATOR OVERRIDE" if r["override"] else ""))

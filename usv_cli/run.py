@@ -164,16 +164,18 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                         "radio serial:DEVICE:BAUD, udpbcast:ADDR:PORT, mcast:GROUP:PORT[:IFACE_ADDR] or "
                         "udpmesh:HOST:PORT (shared media: each packet sent once, no forwarding)")
     p.add_argument("--setting", choices=("default", "paper"), default=None, help="override the file's setting")
-    p.add_argument("--speedup", type=_number(0.0, 1000.0, "--speedup", lo_open=True), default=1.0, help="SITL only: run the clock S times faster (same S for every process)")
+    p.add_argument("--speedup", type=_number(0.0, 1000.0, "--speedup", lo_open=True), default=1.0,
+                   help="SITL only: run the clock S times faster (same S for every process)")
     p.add_argument("--run-dir", default="runs/gs", help="folder for the log and the tlog")
     p.add_argument("--tlog", default=None, help="tlog path (default RUN_DIR/mission.tlog)")
-    p.add_argument("--wait-timeout", type=_number(0.0, 1e6, "--wait-timeout", lo_open=True), default=60.0, help="seconds (simulated) to wait for every vessel before giving up")
+    p.add_argument("--wait-timeout", type=_number(0.0, 1e6, "--wait-timeout", lo_open=True), default=60.0,
+                   help="seconds (simulated) to wait for every vessel before giving up")
     p.add_argument("--key", default=None, metavar="FILE",
                    help="fleet signing key (usv-gs keygen FILE): sign everything sent, drop unsigned/forged/replayed")
     p.add_argument("--gcs", default="udpout:127.0.0.1:14550",
                    help="ground control station output (QGroundControl/MAVProxy): every vessel's heartbeat, "
-                        "position, attitude, status and text; its requests to one vessel reach it, taken only from this "
-                        "endpoint (udpin: the first GCS heard) and --gcs-sysids; 'none' = off")
+                        "position, attitude, status and text; its requests to one vessel reach it, taken only from "
+                        "this endpoint (udpin: the first GCS heard) and --gcs-sysids; 'none' = off")
     p.add_argument("--gcs-sysids", default="255,254", metavar="IDS",
                    help="GCS system ids whose requests are taken (comma-separated); others are dropped and counted")
     p.add_argument("--gcs-key", default=None, metavar="FILE",

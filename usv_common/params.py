@@ -188,7 +188,7 @@ def _strict_loader() -> type:
         _depth = 0
 
         def compose_node(self, parent: Any, index: Any) -> Any:
-            ev = self.peek_event()
+            ev = self.peek_event()  # type: ignore[no-untyped-call]  # untyped in types-PyYAML
             if isinstance(ev, yaml.AliasEvent):
                 raise _Refused(f"YAML aliases (*{brief(ev.anchor)[1:-1]}) are not allowed in config files",
                                ev.start_mark)

@@ -87,7 +87,8 @@ def heading_term(s: Samples, p: DwaParams) -> np.ndarray:
 def clearance_term(s: Samples, p: DwaParams) -> np.ndarray:
     """dist() of eqs. 20-21 (m): clearance beyond the inflation margin, margin_gain times steeper inside it."""
     excess = s.trajectories.clearance_m - p.inflation_m
-    return np.where(excess < 0.0, p.margin_gain * excess, excess)
+    dist: np.ndarray = np.where(excess < 0.0, p.margin_gain * excess, excess)
+    return dist
 
 
 def velocity_term(s: Samples, p: DwaParams) -> np.ndarray:
