@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from enum import Enum
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -25,6 +26,20 @@ from usv_common.messages import MissionState, ShapeAnnouncement, StructureBroadc
 from usv_common.virtual_structure import Shape, StructureFrame, check_scale, check_shape, slot_target
 
 XY = tuple[float, float]
+
+
+class GuidanceStatus(str, Enum):
+    """Where the reference is going: the path's or the goal navigator's word (planner/navigator.py)."""
+
+    MOVING = "moving"
+    REACHED = "reached"          # the path's end or the goal: sticky until a new goal
+    STUCK = "stuck"              # one tick: the navigator re-plans from here
+    UNREACHABLE = "unreachable"  # no route to the goal: zero command, sticky
+    ERROR = "error"              # a state the planner cannot plan on: stopped (groundstation/goal_guidance.py)
+
+    # read, printed and written to JSON as the word itself, as when it was a string
+    __str__ = str.__str__
+    __format__ = str.__format__  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)
@@ -42,7 +57,7 @@ class GsState:
     scale_rate_1_s: float = 0.0
     goal: GoalState | None = None   # for a goal path
     reached_time_s: float | None = None
-    status: str = "moving"
+    status: GuidanceStatus = GuidanceStatus.MOVING
     reason: str = ""
     adapt: AdaptState | None = None   # when the mission allows reshaping
     adapt_configs: tuple[Configuration, ...] = ()  # its configurations, the original first
@@ -180,8 +195,13 @@ def _adapt(state: GsState, cfg: GsConfig, t: float) -> GsState:
     return state
 
 
-def gs_step(state: GsState, cfg: GsConfig, dt_s: float) -> tuple[GsState, StructureBroadcast, ShapeAnnouncement]:
-    """Advance the ground station by dt; return the broadcast and the current shape."""
+def gs_step(state: GsState, cfg: GsConfig, dt_s: float,
+            stamp_s: float | None = None) -> tuple[GsState, StructureBroadcast, ShapeAnnouncement]:
+    """Advance the ground station by dt; return the broadcast and the current shape.
+
+    stamp_s: the ground station's clock, which the broadcast carries (vessels take only
+    increasing stamps); by default the state's own time.
+    """
     t = state.time_s + dt_s
     ref, goal, status, reason = state.ref, state.goal, state.status, state.reason
     if state.mission == MissionState.RUNNING:
@@ -195,16 +215,17 @@ def gs_step(state: GsState, cfg: GsConfig, dt_s: float) -> tuple[GsState, Struct
                 end_on = state.shape_name != state.adapt_configs[0].shape
                 body = dwa_body_m(state.adapt, body_of(cfg, shape, state.scale, end_on), cfg.formation.adapt_settle_s, t)
                 bodies = tuple(c.body_m for c in state.adapt_configs)
-            goal, ref, status, reason = goal_step(goal, ref, cfg, shape, state.scale, t, dt_s, body, bodies)
+            goal, ref, word, reason = goal_step(goal, ref, cfg, shape, state.scale, t, dt_s, body, bodies)
+            status = GuidanceStatus(word)
         else:
             ref = reference_step(ref, cfg.path, cfg.reference, dt_s)
-            status = "reached" if ref.done else "moving"
+            status = GuidanceStatus.REACHED if ref.done else GuidanceStatus.MOVING
     else:
         # hold the reference where it is (nothing moves unless RUNNING)
         ref = ReferenceState(ref.x_m, ref.y_m, heading_rad=ref.heading_rad, waypoint=ref.waypoint,
                              done=ref.done, path_length_m=ref.path_length_m)
     reached = state.reached_time_s
-    if reached is None and status == "reached":
+    if reached is None and status == GuidanceStatus.REACHED:
         reached = t
     # scale ramp toward its target at the configured rate
     diff = state.scale_target - state.scale
@@ -218,5 +239,5 @@ def gs_step(state: GsState, cfg: GsConfig, dt_s: float) -> tuple[GsState, Struct
         rate = 0.0
     new = replace(state, time_s=t, ref=ref, goal=goal, status=status, reason=reason, scale=scale,
                   scale_rate_1_s=rate, reached_time_s=reached)
-    bc = StructureBroadcast(t, new.mission, new.shape_version, frame_of(new))
+    bc = StructureBroadcast(t if stamp_s is None else stamp_s, new.mission, new.shape_version, frame_of(new))
     return new, bc, current(new)
