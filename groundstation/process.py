@@ -1,13 +1,13 @@
 """The ground-station process (`usv-gs run`): the mission over the fleet link.
 
-Phases: wait until every vessel of the mission is heard with a position;
-announce the formation origin and shape until every vessel acknowledges;
-start (the optimal slot assignment is announced and acknowledged first);
-run the reference guidance / DWA at a fixed rate, broadcasting the virtual
-structure each tick; end after the mission's duration (the vessels are told
-DONE and hold).  Vessel states are forwarded to the other vessels (MAVLink
-routing: a broadcast message goes out on every link but the one it came
-in on).  Every message sent and received is recorded to a .tlog.
+This is the shell around the pure mission step (groundstation/mission.py), which
+decides the phases (wait for every vessel, assign the slots, run, hold, end or
+abort), the schedule and the operator's commands.  Each tick: receive, turn what
+was heard into a FleetView and the operator's USV_COMMANDs into OperatorCommands,
+call the step, perform its actions (broadcast, announce, reply, forward a release,
+checkpoint, log).  Vessel states are forwarded to the other vessels (MAVLink
+routing: a broadcast message goes out on every link but the one it came in on).
+Every message sent and received is recorded to a .tlog.
 """
 from __future__ import annotations
 
@@ -22,30 +22,27 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from groundstation.control import (CMD_ABORT, CMD_GOTO, CMD_GOTO_LATLON, CMD_HOLD, CMD_RELEASE, CMD_RESUME,
-                                   CMD_SCALE, CMD_SHAPE, CMD_STATUS)
-from groundstation.reference import GoalPath
+from groundstation.mission import (Action, Announce, Broadcast, FleetView, ForwardRelease, Log, Mission,
+                                   MissionConfig, OperatorCommand, Reply, SaveCheckpoint, Scheduled,
+                                   ack_after_shape_ack, ack_after_state, announce_now, mission_init,
+                                   mission_step)
 from groundstation.scenario import Scenario
-from groundstation.station import (GsState, current, frame_of, gs_init, gs_resume, gs_step, request_scale,
-                                   request_shape, set_mission, start_mission)
+from groundstation.station import GsState, current, gs_init, gs_resume
 from groundstation.gcs_link import GcsLink
 from usv_common.clock import Clock
-from usv_common.errors import FormationError, UsvError
 from usv_common.geo import Origin
 from usv_common.mavlink.codec import FleetCodec, decode_state, pack_with_seq
 from usv_common.mavlink.fleet_link import Addr, FleetSocket
-from usv_common.mavlink.ids import COMPANION_COMPONENT, GS_COMPONENT, GS_SYSID, VEHICLE_TO_GCS
+from usv_common.mavlink.ids import COMPANION_COMPONENT, GS_COMPONENT, GS_SYSID, VEHICLE_TO_GCS, UsvCommand
 from usv_common.mavlink.tlog import TlogWriter
-from usv_common.messages import Health, MissionState, StructureBroadcast, VesselState
+from usv_common.messages import Health, VesselState
 from usv_common.ratelimit import RateLimitedLog
 from usv_common.scheduler import RateLoop
 
 log = logging.getLogger(__name__)
 
-ANNOUNCE_PERIOD_S = 0.5
 LINK_LOST_S = 3.0
 STATUS_PERIOD_S = 1.0
-CHECKPOINT_PERIOD_S = 1.0
 VERSION_MAX = 65535            # USV_SHAPE.version is a uint16
 VERSION_RESUME_GAP = 64        # more than the shape changes between two checkpoints (1 s apart)
 VERSION_HEADROOM = 4096        # shape changes a run may still make after its first version
@@ -92,10 +89,11 @@ class GsCounters:
     announce_bytes: int = 0
     rejected: dict[str, int] = field(default_factory=dict)
     control_rejected: dict[str, int] = field(default_factory=dict)   # control port: not a USV_COMMAND
+    unknown: dict[str, int] = field(default_factory=dict)            # fleet messages of no handler's type
 
 
 class GroundStation:
-    """The ground station's loop around the pure gs_step."""
+    """The ground station's loop around the pure mission step: I/O and time only."""
 
     def __init__(self, sc: Scenario, fleet: FleetSocket, clock: Clock, origin: Origin,
                  tlog: TlogWriter | None = None, wait_timeout_s: float = 60.0,
@@ -103,7 +101,7 @@ class GroundStation:
                  resume: bool = False, control: FleetSocket | None = None,
                  gcs: GcsLink | FleetSocket | None = None) -> None:
         self.sc = sc
-        self.cfg = sc.gs_config()
+        cfg = sc.gs_config()
         self.fleet = fleet
         self.clock = clock
         self.origin = origin
@@ -112,29 +110,66 @@ class GroundStation:
         self.status = status
         self.codec = FleetCodec(GS_SYSID, GS_COMPONENT)
         # versions start at a random point: a restarted ground station's cannot be taken for the old one's
-        self.gs: GsState = gs_init(self.cfg, sc.shape, sc.scale, first_version=secrets.randbelow(60000))
+        gs = gs_init(cfg, sc.shape, sc.scale, first_version=secrets.randbelow(60000))
+        self.mission: Mission = mission_init(gs, cfg, sc.schedule)
+        self.mission_cfg = MissionConfig(sc.vessels, sc.duration_s, wait_timeout_s, origin)
         self.vessels = {v: VesselLink(v) for v in range(sc.vessels)}
         self.loop = RateLoop(sc.params.formation.rate_hz, clock)
         self.counters = GsCounters()
-        self.phase = "waiting"
-        self.mission_t0: float | None = None
-        self.pending = list(sc.schedule)
-        self.result = ""
+        self._commands: list[OperatorCommand] = []
         self._warn = RateLimitedLog(log)
-        self._next_announce = -math.inf
         self._next_status = -math.inf
-        self._done_at: float | None = None
-        self._t_start: float | None = None
         self._next_heartbeat = -math.inf
         self.checkpoint = checkpoint
         self.control = control
         # a bare socket gets the default admission rules (GCS endpoint, system ids 255/254)
         self.gcs: GcsLink | None = GcsLink(gcs) if isinstance(gcs, FleetSocket) else gcs
         self._requesters: dict[tuple[int, int], Any] = {}
-        self._next_checkpoint = -math.inf
-        self._resume_mt = 0.0
+        # what each fleet message type means; any other type is counted and dropped
+        self._handlers: dict[str, Callable[[Any, bytes, VesselLink, float], None]] = {
+            "USV_STATE": self._on_state,
+            "HEARTBEAT": self._on_heartbeat,
+            "USV_SHAPE_ACK": self._on_shape_ack,
+            "STATUSTEXT": lambda msg, raw, vl, now: None,   # for the GCS only (above)
+        }
+        self._performers: dict[type, Callable[[Any, float], None]] = {
+            Broadcast: self._do_broadcast, Announce: self._do_announce, Reply: self._do_reply,
+            ForwardRelease: self._do_release, SaveCheckpoint: self._do_checkpoint, Scheduled: self._do_scheduled,
+            Log: self._do_log,
+        }
         if resume:
             self._load_checkpoint()
+
+    # ------------------------------------------------------------ the mission's state, as before
+    @property
+    def gs(self) -> GsState:
+        return self.mission.gs
+
+    @gs.setter
+    def gs(self, gs: GsState) -> None:
+        self.mission = dataclasses.replace(self.mission, gs=gs)
+
+    @property
+    def cfg(self) -> Any:
+        """The ground station's configuration in force (a GOTO replaces its path)."""
+        return self.mission.cfg
+
+    @property
+    def phase(self) -> str:
+        """The phase as the operator reads it (waiting, assigning, running, ending)."""
+        return self.mission.phase.word
+
+    @property
+    def result(self) -> str:
+        return self.mission.result
+
+    @property
+    def mission_t0(self) -> float | None:
+        return self.mission.mission_t0_s
+
+    @property
+    def pending(self) -> list:
+        return list(self.mission.pending)
 
     # ------------------------------------------------------------ io
     def _record(self, packet: bytes) -> None:
@@ -174,32 +209,45 @@ class GroundStation:
             if self.gcs is not None and kind == "STATUSTEXT":
                 self.gcs.forward_subset(msg)   # the onboard computer's own word for the operator (a takeover)
                 continue
-            if kind == "USV_STATE":
-                vs = decode_state(msg, len(self.vessels))
-                if vs is None or vs.vessel != src:
-                    self._reject(now, "USV_STATE: out of range or wrong vessel")
-                    continue
-                if vs.health & Health.OUTSIDE_FENCE and not (vl.state and vl.state.health & Health.OUTSIDE_FENCE):
-                    log.error("vessel %d is outside the geofence at (%.1f, %.1f): it holds", src, vs.hull_x_m,
-                              vs.hull_y_m)
-                vl.state = vs
-                vl.state_raw = raw
-                vl.state_rx_s = now
-                if vs.shape_version != self.gs.shape_version or vs.health & Health.NO_SHAPE:
-                    # e.g. a restarted onboard process: announce again until it acknowledges
-                    if vl.acked_version >= self.gs.shape_version:
-                        log.info("vessel %d follows version %d, not %d: announcing again", src,
-                                 vs.shape_version, self.gs.shape_version)
-                        self._next_announce = -math.inf
-                    vl.acked_version = -1
-                self._send_all_forward(raw, src)
-            elif kind == "HEARTBEAT":
-                vl.mode = None if msg.custom_mode == 255 else int(msg.custom_mode)
-                vl.armed = bool(msg.base_mode & 128)
-            elif kind == "USV_SHAPE_ACK":
-                # only the version in force counts: versions are not ordered across restarts
-                if msg.vessel == src and int(msg.version) == self.gs.shape_version:
-                    vl.acked_version = int(msg.version)
+            handler = self._handlers.get(kind)
+            if handler is None:
+                self.counters.unknown[kind] = self.counters.unknown.get(kind, 0) + 1
+                continue
+            try:
+                handler(msg, raw, vl, now)
+            except (ValueError, TypeError, AttributeError, OverflowError) as exc:
+                # contained: one bad message must not stop the ground station's loop
+                log.debug("%s handler failed: %r", kind, exc)
+                self._reject(now, f"{kind}: handler error")
+
+    def _on_state(self, msg: Any, raw: bytes, vl: VesselLink, now: float) -> None:
+        src = vl.vessel
+        vs = decode_state(msg, len(self.vessels))
+        if vs is None or vs.vessel != src:
+            self._reject(now, "USV_STATE: out of range or wrong vessel")
+            return
+        if vs.health & Health.OUTSIDE_FENCE and not (vl.state and vl.state.health & Health.OUTSIDE_FENCE):
+            log.error("vessel %d is outside the geofence at (%.1f, %.1f): it holds", src, vs.hull_x_m,
+                      vs.hull_y_m)
+        vl.state = vs
+        vl.state_raw = raw
+        vl.state_rx_s = now
+        version = self.gs.shape_version
+        vl.acked_version, again = ack_after_state(vl.acked_version, vs.shape_version,
+                                                  bool(vs.health & Health.NO_SHAPE), version)
+        if again:
+            # e.g. a restarted onboard process: announce again until it acknowledges
+            log.info("vessel %d follows version %d, not %d: announcing again", src, vs.shape_version, version)
+            self.mission = announce_now(self.mission)
+        self._send_all_forward(raw, src)
+
+    def _on_heartbeat(self, msg: Any, raw: bytes, vl: VesselLink, now: float) -> None:
+        vl.mode = None if msg.custom_mode == 255 else int(msg.custom_mode)
+        vl.armed = bool(msg.base_mode & 128)
+
+    def _on_shape_ack(self, msg: Any, raw: bytes, vl: VesselLink, now: float) -> None:
+        if msg.vessel == vl.vessel:
+            vl.acked_version = ack_after_shape_ack(vl.acked_version, int(msg.version), self.gs.shape_version)
 
     def _send_all_forward(self, raw: bytes, src: int) -> None:
         for v in self.vessels.values():
@@ -212,49 +260,27 @@ class GroundStation:
         self.counters.rejected[why] = self.counters.rejected.get(why, 0) + 1
         self._warn.warn(now, "rejected", "rejected: %s", why)
 
-    # ------------------------------------------------------------ phases
-    def _positions(self) -> list[tuple[float, float]] | None:
-        out = []
-        for v in self.vessels.values():
-            s = v.state
+    # ------------------------------------------------------------ the mission step
+    def fleet_view(self) -> FleetView:
+        """What the mission step needs of what was heard: positions, acknowledgements, overrides."""
+        def position(s: VesselState | None) -> tuple[float, float] | None:
             if s is None or not (math.isfinite(s.hull_x_m) and math.isfinite(s.hull_y_m)):
                 return None
-            out.append((s.hull_x_m, s.hull_y_m))
-        return out
-
-    def _announce(self, now: float) -> None:
-        if now < self._next_announce:
-            return
-        self._next_announce = now + ANNOUNCE_PERIOD_S
-        version = self.gs.shape_version
-        if all(v.acked_version >= version for v in self.vessels.values()):
-            return
-        packets = [self.codec.pack(self.codec.origin(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m))]
-        packets += [self.codec.pack(m) for m in self.codec.shape(current(self.gs))]
-        for p in packets:
-            self.counters.announce_bytes += len(p)
-            self._send_all(p)
+            return (s.hull_x_m, s.hull_y_m)
+        vs = list(self.vessels.values())
+        return FleetView(tuple(position(v.state) for v in vs), tuple(v.acked_version for v in vs),
+                         tuple(v.state is not None and bool(v.state.health & Health.OVERRIDE) for v in vs))
 
     def all_acked(self) -> bool:
         return all(v.acked_version >= self.gs.shape_version for v in self.vessels.values())
 
-    def _broadcast(self, now: float, mission: MissionState | None = None) -> None:
-        bc = StructureBroadcast(now, mission if mission is not None else self.gs.mission, self.gs.shape_version,
-                                frame_of(self.gs))
-        p = self.codec.pack(self.codec.structure(bc))
-        self.counters.broadcasts += 1
-        self.counters.broadcast_bytes += len(p)
-        self._send_all(p)
-
     def tick(self, now: float) -> bool:
         """One tick; False once the mission is over and the end has been told."""
-        if self._t_start is None:
-            self._t_start = now
         self._receive(now)
         if self.control is not None:
             for msg, addr in self.control.recv():
                 if msg.get_type() == "USV_COMMAND":
-                    self._on_command(msg, addr, now)
+                    self._commands.append(self._command_of(msg, addr))
                 else:
                     why = f"{msg.get_type()}: not an operator command"
                     self.counters.control_rejected[why] = self.counters.control_rejected.get(why, 0) + 1
@@ -265,77 +291,75 @@ class GroundStation:
             if not v.lost and v.addr is not None and now - v.last_rx_s > LINK_LOST_S:
                 v.lost = True
                 log.warning("vessel %d lost (nothing heard for %.1f s)", v.vessel, now - v.last_rx_s)
-        self._announce(now)
         if now >= self._next_heartbeat:
             # the ground station's own heartbeat (MAV_TYPE_GCS), so vessels and tools see it alive
             self._next_heartbeat = now + 1.0
             self._send_all(self.codec.pack(self.codec.mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)))
-        dt = self.loop.period_s
-        if self.phase == "waiting":
-            if self._positions() is not None and self.all_acked():
-                pos = self._positions()
-                self.gs = start_mission(self.gs, self.cfg, pos)
-                self.gs = set_mission(self.gs, MissionState.IDLE)   # running once the assignment is acked
-                self.phase = "assigning"
-                self._next_announce = -math.inf
-                log.info("all %d vessels ready: announcing the slot assignment %s", len(self.vessels),
-                         current(self.gs).assignment)
-            elif now - self._t_start > self.wait_timeout_s:
-                missing = [v.vessel for v in self.vessels.values() if v.state is None or v.acked_version < 0]
-                self.result = f"vessels {missing} not ready within {self.wait_timeout_s:.0f} s"
-                log.error(self.result)
-                return False
-            self._broadcast(now, MissionState.IDLE)
-        elif self.phase == "assigning":
-            if self.all_acked():
-                self.gs = set_mission(self.gs, MissionState.RUNNING)
-                self.mission_t0 = now - self._resume_mt
-                self.phase = "running"
-                log.info("mission started")
-            self._broadcast(now, MissionState.IDLE if self.phase != "running" else None)
-        elif self.phase == "running" and self.gs.mission == MissionState.ABORTED:
-            self._broadcast(now)
-            if self._done_at is not None and now - self._done_at > 2.0:
-                return False
-        elif self.phase == "running":
-            assert self.mission_t0 is not None
-            mt = now - self.mission_t0
-            self._apply_schedule(mt)
-            version = self.gs.shape_version
-            self.gs, _bc, _ann = gs_step(self.gs, self.cfg, dt)
-            if self.gs.shape_version != version:
-                self._next_announce = -math.inf     # the formation reshaped itself (formation.adapt)
-            self._broadcast(now)
-            if now >= self._next_checkpoint:
-                self._next_checkpoint = now + CHECKPOINT_PERIOD_S
-                self._save_checkpoint(mt)
-            if mt >= self.sc.duration_s:
-                self.gs = set_mission(self.gs, MissionState.DONE)
-                self.phase = "ending"
-                self._done_at = now
-                self.result = "completed"
-                log.info("mission complete after %.1f s", mt)
-        elif self.phase == "ending":
-            self._broadcast(now)
-            if self._done_at is not None and now - self._done_at > 2.0:
-                return False
+        commands, self._commands = self._commands, []
+        self.mission, actions = mission_step(self.mission, self.fleet_view(), commands, self.mission_cfg,
+                                             self.loop.period_s, now)
+        for act in actions:
+            self._perform(act, now)
+        if self.mission.over:
+            return False
         if self.status is not None and now >= self._next_status:
             self._next_status = now + STATUS_PERIOD_S
             self.status(self.status_line(now))
         return True
 
-    def _apply_schedule(self, mt: float) -> None:
-        while self.pending and self.pending[0].t_s <= mt + 1e-9:
-            item = self.pending.pop(0)
-            try:
-                if item.shape is not None:
-                    self.gs = request_shape(self.gs, self.cfg, item.shape, self._positions())
-                    self._next_announce = -math.inf
-                else:
-                    self.gs = request_scale(self.gs, self.cfg, float(item.scale))  # type: ignore[arg-type]
-                log.info("schedule at %.1f s: %s", mt, item)
-            except UsvError as exc:
-                log.error("schedule at %.1f s refused: %s", mt, exc)
+    def _perform(self, act: Action, now: float) -> None:
+        self._performers[type(act)](act, now)
+
+    def _do_broadcast(self, act: Broadcast, now: float) -> None:
+        p = self.codec.pack(self.codec.structure(act.bc))
+        self.counters.broadcasts += 1
+        self.counters.broadcast_bytes += len(p)
+        self._send_all(p)
+
+    def _do_announce(self, act: Announce, now: float) -> None:
+        packets = [self.codec.pack(self.codec.origin(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m))]
+        packets += [self.codec.pack(m) for m in self.codec.shape(act.ann)]
+        for p in packets:
+            self.counters.announce_bytes += len(p)
+            self._send_all(p)
+
+    def _do_reply(self, act: Reply, now: float) -> None:
+        c = act.command
+        text = act.text
+        if act.status:
+            rej = {k: n for k, n in self.link_rejections().items() if n}
+            if rej:   # what the ports refused, for `usv-gs status`
+                text += ", rejected " + " ".join(f"{k} {n}" for k, n in rej.items())
+            if self.recording_failed:
+                text += ", RECORDING FAILED"
+        log.info("operator command %d %r: %s %s", c.command, c.text, "accepted" if act.ok else "refused", text)
+        self._reply(c.seq, act.ok, text, c.reply_to, status=act.status, now=now)   # type: ignore[arg-type]
+
+    def _do_release(self, act: ForwardRelease, now: float) -> None:
+        """The release of an overridden vessel goes out on the signed fleet link; the vessel acts once."""
+        msg = self.codec.mod.MAVLink_usv_command_message(0, int(UsvCommand.RELEASE), float(act.sysid), 0.0, 0, 0, b"")
+        packet = self.codec.pack(msg)
+        for _ in range(3):   # a lossy link: the vessel acts once, however many arrive
+            self._send_all(packet)
+
+    def _do_checkpoint(self, act: SaveCheckpoint, now: float) -> None:
+        self._save_checkpoint(act.mission_time_s)
+
+    def _do_scheduled(self, act: Scheduled, now: float) -> None:
+        if act.refused:
+            log.error("schedule at %.1f s refused: %s", act.mission_time_s, act.refused)
+        else:
+            log.info("schedule at %.1f s: %s", act.mission_time_s, act.item)
+
+    def _do_log(self, act: Log, now: float) -> None:
+        log.log(act.level, "%s", act.text)
+
+    @staticmethod
+    def _command_of(m: Any, addr: Addr) -> OperatorCommand:
+        """A USV_COMMAND as the mission step takes it (text: ASCII, without its padding)."""
+        text = m.text if isinstance(m.text, str) else bytes(m.text).decode("ascii", "replace")
+        return OperatorCommand(int(m.seq), int(m.command), float(m.param1), float(m.param2), int(m.lat), int(m.lon),
+                               text.rstrip("\x00"), addr)
 
     def _from_gcs(self, now: float) -> None:
         """A ground control station's requests to one vessel go to that vessel only (MAVLink routing)."""
@@ -375,65 +399,7 @@ class GroundStation:
             self._requesters[(sysid, compid)] = mav
         return mav
 
-    # ------------------------------------------------------------ operator commands
-    def _on_command(self, m: Any, addr: Addr, now: float) -> None:
-        c = int(m.command)
-        text = m.text if isinstance(m.text, str) else bytes(m.text).decode("ascii", "replace")
-        text = text.rstrip("\x00")
-        ok, answer = True, ""
-        try:
-            if c == CMD_STATUS:
-                from groundstation.adapt import note
-                adapted = note(self.gs.adapt, self.gs.adapt_configs)
-                answer = f"{self.phase}, mission {self.gs.mission.name.lower()}" + (f"; {adapted}" if adapted else "")
-                rej = {k: n for k, n in self.link_rejections().items() if n}
-                if rej:   # what the ports refused, for `usv-gs status`
-                    answer += ", rejected " + " ".join(f"{k} {n}" for k, n in rej.items())
-                if self.recording_failed:
-                    answer += ", RECORDING FAILED"
-            elif self.phase not in ("running", "assigning", "waiting") or self.gs.mission == MissionState.ABORTED:
-                ok, answer = False, f"the mission is {self.phase} ({self.gs.mission.name.lower()})"
-            elif c == CMD_SHAPE:
-                self.gs = request_shape(self.gs, self.cfg, text, self._positions())
-                self._next_announce = -math.inf
-                answer = f"shape {text} (version {self.gs.shape_version})"
-            elif c == CMD_SCALE:
-                self.gs = request_scale(self.gs, self.cfg, float(m.param1))
-                answer = f"scale to {m.param1:g} at {self.cfg.formation.scale_rate_1_s:g}/s"
-            elif c in (CMD_GOTO, CMD_GOTO_LATLON):
-                if c == CMD_GOTO:
-                    x, y = float(m.param1), float(m.param2)
-                else:
-                    x, y = self.origin.to_local(m.lat * 1e-7, m.lon * 1e-7)
-                if not (math.isfinite(x) and math.isfinite(y)) or max(abs(x), abs(y)) > 1e5:
-                    raise FormationError(f"goal ({x}, {y}) is not a place in the fleet frame")
-                self._goto(x, y)
-                answer = f"goto ({x:.1f}, {y:.1f}) m"
-            elif c == CMD_HOLD:
-                if self.gs.mission != MissionState.RUNNING:
-                    raise FormationError(f"cannot hold: the mission is {self.gs.mission.name.lower()}")
-                self.gs = set_mission(self.gs, MissionState.HOLD)
-                answer = "holding: every vessel to zero speed and its failsafe mode (LOITER by default)"
-            elif c == CMD_RESUME:
-                if self.gs.mission != MissionState.HOLD:
-                    raise FormationError(f"cannot resume: the mission is {self.gs.mission.name.lower()}")
-                self.gs = set_mission(self.gs, MissionState.RUNNING)
-                answer = "resumed"
-            elif c == CMD_RELEASE:
-                answer = self._release(m.param1)
-            elif c == CMD_ABORT:
-                self.gs = set_mission(self.gs, MissionState.ABORTED)
-                self.result = "aborted"
-                self._done_at = now
-                self.phase = "running"
-                answer = "aborted: every vessel to its failsafe mode (LOITER by default), for good"
-            else:
-                ok, answer = False, f"unknown command {c}"
-        except (UsvError, ValueError) as exc:
-            ok, answer = False, str(exc)
-        log.info("operator command %d %r: %s %s", c, text, "accepted" if ok else "refused", answer)
-        self._reply(m.seq, ok, answer, addr, status=(c == CMD_STATUS), now=now)
-
+    # ------------------------------------------------------------ operator replies
     def _reply(self, seq: int, ok: bool, text: str, addr: Addr, status: bool, now: float) -> None:
         assert self.control is not None
         mod = self.codec.mod
@@ -443,7 +409,7 @@ class GroundStation:
             mt = now - self.mission_t0 if self.mission_t0 is not None else 0.0
             goal = getattr(self.cfg.path, "goal_xy", None)
             gd = math.hypot(goal[0] - self.gs.ref.x_m, goal[1] - self.gs.ref.y_m) if goal else math.nan
-            phase = {"waiting": 0, "assigning": 1, "running": 2, "ending": 3}.get(self.phase, 3)
+            phase = self.mission.phase.wire
             packets.append(self.codec.pack(mod.MAVLink_usv_mission_status_message(
                 mt, gd, self.gs.scale, self.gs.shape_version, phase, int(self.gs.mission), len(self.vessels),
                 self.gs.shape_name.encode("ascii", "replace")[:16])))
@@ -458,36 +424,6 @@ class GroundStation:
             packets += [self.codec.pack(x) for x in self.codec.shape(current(self.gs))]
         for p in packets:
             self.control.send(p, addr)
-
-    def _release(self, sysid_value: float) -> str:
-        """Hand an overridden vessel back to the formation (usv-gs release SYSID).
-
-        Only a vessel whose last state says an operator took it; the release goes out
-        on the signed fleet link, and the vessel re-seeds its leader on its hull.
-        """
-        sysid = int(sysid_value) if math.isfinite(sysid_value) else -1
-        v = self.vessels.get(sysid - 1)
-        if v is None:
-            raise FormationError(f"no vessel with system id {sysid_value:g} in this mission (1..{len(self.vessels)})")
-        if v.state is None or not v.state.health & Health.OVERRIDE:
-            raise FormationError(f"vessel {sysid} is not under an operator's override: nothing to release")
-        msg = self.codec.mod.MAVLink_usv_command_message(0, CMD_RELEASE, float(sysid), 0.0, 0, 0, b"")
-        packet = self.codec.pack(msg)
-        for _ in range(3):   # a lossy link: the vessel acts once, however many arrive
-            self._send_all(packet)
-        return f"vessel {sysid} released: it rejoins the formation from where it is"
-
-    def _goto(self, x: float, y: float) -> None:
-        """A new goal: the reference goes there with the DWA, from where it is."""
-        from groundstation.goal_guidance import goal_init
-        r = self.gs.ref
-        path = GoalPath((r.x_m, r.y_m), r.heading_rad, (x, y))
-        self.cfg = dataclasses.replace(self.cfg, path=path)
-        shape = current(self.gs).shape
-        g = goal_init(self.cfg, path, shape, self.gs.scale, (r.x_m, r.y_m), r.heading_rad)
-        g = dataclasses.replace(g, speed_m_s=math.hypot(r.vx_m_s, r.vy_m_s), yaw_rate_rad_s=r.heading_rate_rad_s)
-        self.gs = dataclasses.replace(self.gs, goal=g, status=g.status, reason=g.reason, reached_time_s=None,
-                                      ref=dataclasses.replace(r, done=False))
 
     def _save_checkpoint(self, mt: float) -> None:
         """What a restarted ground station needs to resume (written atomically)."""
@@ -517,13 +453,13 @@ class GroundStation:
         if not isinstance(old, int):
             log.warning("checkpoint without a formation version: vessels may ignore the new formation until "
                         "they see the ground station restart")
-        self.gs = gs_resume(self.cfg, doc["shape"], float(doc["scale"]), float(doc["x_m"]), float(doc["y_m"]),
-                            float(doc["heading_rad"]), int(doc["waypoint"]), float(doc["path_length_m"]),
-                            version)
-        self._resume_mt = float(doc["mission_time_s"])
+        gs = gs_resume(self.cfg, doc["shape"], float(doc["scale"]), float(doc["x_m"]), float(doc["y_m"]),
+                       float(doc["heading_rad"]), int(doc["waypoint"]), float(doc["path_length_m"]), version)
+        resume_mt = float(doc["mission_time_s"])
         left = int(doc["schedule_left"])
-        self.pending = self.pending[len(self.pending) - left:] if left else []
-        log.warning("resuming the mission at t = %.1f s from (%.1f, %.1f)", self._resume_mt, doc["x_m"], doc["y_m"])
+        pending = self.mission.pending
+        self.mission = mission_init(gs, self.cfg, pending[len(pending) - left:] if left else (), resume_mt)
+        log.warning("resuming the mission at t = %.1f s from (%.1f, %.1f)", resume_mt, doc["x_m"], doc["y_m"])
 
     @property
     def recording_failed(self) -> str | None:

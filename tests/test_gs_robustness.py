@@ -126,7 +126,7 @@ def test_a_resumed_ground_station_is_acknowledged_by_the_vessels(tmp_path, monke
     # restarted with --resume at speedup 1 (the clock did not go back); the random draw is lower
     new, f2 = _station(tmp_path, monkeypatch, 28488, resume=True)
     f2.close()
-    assert new._resume_mt == 30.0
+    assert new.mission.resume_mt_s == 30.0
     v = new.gs.shape_version
     assert _acked_versions(inbox, _announcements(new), 10.0) == {v}
     assert v in inbox.formations
