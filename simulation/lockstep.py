@@ -1,10 +1,14 @@
 """The lockstep fleet simulator: one clock, the real step functions, no sockets.
 
-Each tick of the onboard rate: (every ground-station period) the schedule is
-applied and the ground station steps, producing the broadcast and the shape;
-each hull is observed; each onboard node steps with the broadcast, the shapes
-and its neighbours' states from the previous tick; each hull steps under its
-command.  Same scenario and seed give identical results.
+The ground station is the real mission step (groundstation/mission.py): before
+t = 0 it goes through its waiting and assigning phases while the fleet stands
+still (the vessels acknowledge each announcement at once; the ground station
+hears the hulls where they start), so the mission starts at t = 0.  Then, each
+tick of the onboard rate: (every ground-station period) the mission step applies
+the schedule and steps the structure, producing the announcement (when due) and
+the broadcast; each hull is observed; each onboard node steps with the broadcast,
+the shapes and its neighbours' states from the previous tick; each hull steps
+under its command.  Same scenario and seed give identical results.
 """
 from __future__ import annotations
 
@@ -14,24 +18,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from groundstation.mission import (Announce, Broadcast, FleetView, Mission, MissionConfig, Phase, Scheduled,
+                                   ack_after_shape_ack, ack_after_state, announce_now, mission_init,
+                                   mission_step)
 from groundstation.scenario import Scenario
-from groundstation.station import (
-    current,
-    frame_of,
-    gs_init,
-    gs_step,
-    request_scale,
-    request_shape,
-    start_mission,
-)
+from groundstation.station import gs_init
 from onboard.inbox import FleetInbox
-from usv_common.mavlink.ids import GS_SYSID
+from usv_common.mavlink.ids import COMPANION_COMPONENT, GS_COMPONENT, GS_SYSID
 from onboard.node import HullFix, NodeState, advance_frame, node_step
 from sim_vehicle import hull as hullsim
 from sim_vehicle import plant, sensors, water
 from usv_common.errors import UsvError
 from usv_common.mavlink.codec import FleetCodec, decode_state
-from usv_common.messages import StructureBroadcast, VesselState
+from usv_common.messages import Health, VesselState
+
+START_TIMEOUT_S = 60.0   # the ground station's wait for the vessels (a lossless link: a few ticks)
 
 
 @dataclass
@@ -98,15 +99,17 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     sensor_rngs = [np.random.default_rng([seed, 0x5E45, i]) for i in range(n)]
     sensor_states = [sensors.sensors_init(hp, r) for r in sensor_rngs]
     ideal_sensors = hp.gnss == "ideal" and hp.compass == "ideal"
-    gs = start_mission(gs_init(cfg, sc.shape, sc.scale), cfg, [(h.x_m, h.y_m) for h in hulls])
+    mc = MissionConfig(n, sc.duration_s, START_TIMEOUT_S, sc.origin)
+    mission: Mission = mission_init(gs_init(cfg, sc.shape, sc.scale), cfg, sc.schedule)
     nodes = [NodeState() for _ in range(n)]
     # the protocol: every message is encoded and decoded as on the link (each packet decoded once,
     # as a broadcast radio delivers the same bytes to every receiver)
-    gs_codec = FleetCodec(GS_SYSID, 190)
+    gs_codec = FleetCodec(GS_SYSID, GS_COMPONENT)
     mod = gs_codec.mod
-    vessel_codecs = [FleetCodec(i + 1, 191, mod) for i in range(n)]
+    vessel_codecs = [FleetCodec(i + 1, COMPANION_COMPONENT, mod) for i in range(n)]
     inboxes = [FleetInbox(i, vessel_codecs[i]) for i in range(n)]
     gs_known: dict[int, VesselState] = {}
+    acked = [-1] * n          # the formation version each vessel acknowledged, as the ground station keeps it
     state_every = max(1, int(round(p.node.rate_hz / p.link.state_rate_hz)))
 
     def deliver(packet: bytes, t_rx: float, skip: int | None = None) -> None:
@@ -115,13 +118,36 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
                 if j != skip:
                     inboxes[j].handle(m, t_rx)
 
-    def announce(t_rx: float) -> None:
+    def announce(act: Announce, t_rx: float) -> None:
         o = sc.origin
         deliver(gs_codec.pack(gs_codec.origin(o.lat_deg, o.lon_deg, o.alt_m)), t_rx)
-        for m in gs_codec.shape(current(gs)):
+        for m in gs_codec.shape(act.ann):
             deliver(gs_codec.pack(m), t_rx)
-        for box in inboxes:
-            box.outbox.clear()   # acks: the lockstep ground station does not wait for them
+        # the vessels' acknowledgements, back on a lossless link at once
+        for i, box in enumerate(inboxes):
+            for packet in box.outbox:
+                for m in gs_codec.parse(packet):
+                    if m.get_type() == "USV_SHAPE_ACK" and m.vessel == i:
+                        acked[i] = ack_after_shape_ack(acked[i], int(m.version), mission.gs.shape_version)
+            box.outbox.clear()
+
+    def fleet_view(start: list[tuple[float, float]] | None = None) -> FleetView:
+        # before the first USV_STATE (t = 0) the ground station hears the hulls where they start
+        pos = start if start is not None else [(gs_known[i].hull_x_m, gs_known[i].hull_y_m) if i in gs_known
+                                               else None for i in range(n)]
+        over = [i in gs_known and bool(gs_known[i].health & Health.OVERRIDE) for i in range(n)]
+        return FleetView(tuple(pos), tuple(acked), tuple(over))
+
+    def perform(acts: list, t_rx: float) -> list[Scheduled]:
+        done = []
+        for a in acts:
+            if isinstance(a, Announce):
+                announce(a, t_rx)
+            elif isinstance(a, Broadcast):
+                deliver(gs_codec.pack(gs_codec.structure(a.bc)), t_rx)
+            elif isinstance(a, Scheduled):
+                done.append(a)
+        return done
 
     T = steps + 1
     rec_t = np.zeros(T)
@@ -142,36 +168,36 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     act = np.zeros((T, n), dtype=bool)
     changes: list[tuple[float, float]] = []
     errors: list[str] = []
-    pending = list(sc.schedule)
     ramp_start: float | None = None
 
-    announce(0.0)
-    deliver(gs_codec.pack(gs_codec.structure(StructureBroadcast(0.0, gs.mission, gs.shape_version, frame_of(gs)))), 0.0)
-    announced = gs.shape_version
+    # the start, while the fleet stands still at t = 0: the ground station's clock runs on (its broadcasts'
+    # stamps must increase), so the fleet's t is the ground station's less the time the start took
+    start = [(h.x_m, h.y_m) for h in hulls]
+    gs_now = 0.0
+    while mission.phase in (Phase.WAITING, Phase.ASSIGNING):
+        mission, acts = mission_step(mission, fleet_view(start), (), mc, dt_gs, gs_now)
+        perform(acts, 0.0)
+        if mission.over:
+            raise UsvError(f"{sc.name}: the lockstep mission did not start: {mission.result}")
+        if mission.phase in (Phase.WAITING, Phase.ASSIGNING):
+            gs_now += dt_gs
+    gs_t0 = gs_now
     wall0 = time.perf_counter()
     for k in range(T):
         t = k * dt
         if k > 0 and k % gs_every == 0:
-            while pending and pending[0].t_s <= t + 1e-9:
-                item = pending.pop(0)
-                try:
-                    if item.shape is not None:
-                        where = [(gs_known[i].hull_x_m, gs_known[i].hull_y_m) if i in gs_known else (math.nan, math.nan)
-                                 for i in range(n)]
-                        gs = request_shape(gs, cfg, item.shape, where)
-                        changes.append((t, t))
-                    else:
-                        gs = request_scale(gs, cfg, float(item.scale))  # type: ignore[arg-type]
-                        ramp_start = t
-                except (UsvError, ValueError) as exc:
-                    errors.append(f"t={t:.1f} s: {exc}")
-            was_ramping = gs.scale != gs.scale_target
-            gs, bc, _ann = gs_step(gs, cfg, dt_gs)
-            if gs.shape_version != announced:
-                announce(t)
-                announced = gs.shape_version
-            deliver(gs_codec.pack(gs_codec.structure(bc)), t)
-            if ramp_start is not None and was_ramping and gs.scale == gs.scale_target:
+            before = mission.gs
+            mission, acts = mission_step(mission, fleet_view(), (), mc, dt_gs, gs_t0 + t)
+            gs = mission.gs
+            target = before.scale_target   # the scale asked for before this step (the schedule's, if any)
+            for a in perform(acts, t):
+                if a.refused:
+                    errors.append(f"t={t:.1f} s: {a.refused}")
+                elif a.item.shape is not None:
+                    changes.append((t, t))
+                elif a.item.scale is not None:
+                    ramp_start, target = t, float(a.item.scale)
+            if ramp_start is not None and before.scale != target and gs.scale == gs.scale_target:
                 changes.append((ramp_start, t))
                 ramp_start = None
         publish = k % state_every == 0
@@ -208,6 +234,10 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
                     vs = decode_state(m, n)      # once: every receiver gets the same bytes
                     if vs is not None:
                         gs_known[i] = vs
+                        acked[i], again = ack_after_state(acked[i], vs.shape_version,
+                                                          bool(vs.health & Health.NO_SHAPE), mission.gs.shape_version)
+                        if again:
+                            mission = announce_now(mission)
                     src = m.get_srcSystem()
                     for j in range(n):
                         if j != i:
@@ -225,6 +255,7 @@ def simulate(sc: Scenario, seed: int | None = None) -> RunRecord:
     wall = time.perf_counter() - wall0
     if ramp_start is not None:
         changes.append((ramp_start, steps * dt))
+    gs = mission.gs
     return RunRecord(sc, seed, rec_t, hull_xy, hull_yaw, leader_xy, slot_xy, ref_xy, scale, version,
                      dict(gs.formations), cmd_rec, sat, act, changes, gs.ref.path_length_m,
                      gs.status, gs.reason, gs.reached_time_s, wall, errors, fix_xy=fix_xy,
