@@ -45,6 +45,46 @@ def wanted_mode(mission: MissionState | None, aborted: bool, outside_fence: bool
     return failsafe_mode
 
 
+@dataclass(frozen=True)
+class Drive:
+    """What the onboard process does with its vehicle this tick (onboard/process.py performs it).
+
+    want: the mode it means (None: leave the vehicle alone; also while the operator has it);
+    set_mode / arm: ask the vehicle now (at most one, and only when the retry is due);
+    send: send speed and turn rate (the vehicle is GUIDED and armed); zero: what is sent is
+    zero (not active, or this process does not mean GUIDED); aborted: the abort latch after this tick.
+    """
+
+    want: int | None
+    set_mode: bool = False
+    arm: bool = False
+    send: bool = False
+    zero: bool = False
+    aborted: bool = False
+
+
+def drive_decision(mission: MissionState | None, aborted: bool, outside_fence: bool, override: bool,
+                   vehicle_known: bool, vehicle_mode: int | None, vehicle_armed: bool, retry_due: bool,
+                   active: bool, failsafe_mode: int) -> Drive:
+    """The mode, arming and command decision of one tick, from the mission and what the vehicle reports.
+
+    mission: of a fresh broadcast (None: stale); aborted: the latch so far; override: the operator
+    has the vehicle (nothing is asked or sent); vehicle_known: its system id has been heard;
+    retry_due: the last mode or arm request is at least MODE_RETRY_S old; active: the node's
+    command is meant (the leader is tracked).
+    """
+    aborted = aborted or mission == MissionState.ABORTED     # latched: never moves again
+    if override:
+        return Drive(None, aborted=aborted)
+    want = wanted_mode(mission, aborted, outside_fence, vehicle_mode, failsafe_mode)
+    ask = want is not None and vehicle_known and retry_due
+    set_mode = ask and vehicle_mode != want
+    arm = ask and not set_mode and want == MODE_GUIDED and not vehicle_armed
+    send = vehicle_mode == MODE_GUIDED and vehicle_armed and vehicle_known
+    zero = send and not (active and want == MODE_GUIDED)
+    return Drive(want, set_mode, arm, send, zero, aborted)
+
+
 # ---------------------------------------------------------------- the operator's authority
 @dataclass(frozen=True)
 class Authority:

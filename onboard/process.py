@@ -2,11 +2,12 @@
 
 A fixed-rate loop (20 Hz default).  Each tick: read the vehicle link and the
 fleet link, step the node (virtual leader + tracking), drive the vehicle,
-publish this vessel's state.  The vehicle is switched to GUIDED and armed
-only once the ground station's broadcast says the mission runs; it is put in
-HOLD when the mission is held, ends or is aborted, or when the broadcast goes
-stale (and back to GUIDED when it returns).  An abort is latched: this
-process never moves the vessel again.
+publish this vessel's state.  Which mode to ask for, when to arm and whether
+to send a command is onboard/modes.py's pure drive_decision; this process
+performs it: GUIDED and armed only once the ground station's broadcast says the
+mission runs; the failsafe mode (LOITER by default) when the mission is held,
+ends or is aborted, or when the broadcast goes stale (and back to GUIDED when it
+returns).  An abort is latched: this process never moves the vessel again.
 """
 from __future__ import annotations
 
@@ -18,8 +19,8 @@ from typing import Any, Callable
 from onboard.inbox import VEHICLE_TO_GCS, VEHICLE_TO_GCS_ALWAYS, FleetInbox
 from onboard.relay import MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, addressed_here, guard_rate_request, slow_feeds
 from onboard.node import NodeConfig, NodeState, node_step
-from onboard.modes import (FAILSAFE_MODES, MODE_GUIDED, MODE_NAMES, Authority, asks_for_guided, authority_step,
-                           operator_request, release, request, wanted_mode)
+from onboard.modes import (FAILSAFE_MODES, MODE_NAMES, Authority, asks_for_guided, authority_step,
+                           drive_decision, operator_request, release, request)
 from onboard.vehicle import VehicleLink
 from usv_common.clock import Clock
 from usv_common.mavlink.codec import FleetCodec
@@ -157,36 +158,34 @@ class Onboard:
         return bc.mission
 
     def _drive(self, now: float, active: bool, speed: float, yaw_rate: float) -> None:
+        """Perform the tick's mode, arming and command decision (onboard/modes.py drive_decision)."""
         v = self.vehicle.view
         mission = self._mission(now)
-        if mission == MissionState.ABORTED and not self.counters.aborted:
+        d = drive_decision(mission, self.counters.aborted, bool(self.state_health & Health.OUTSIDE_FENCE),
+                           self.auth.override, v.sysid is not None, v.mode, v.armed, now >= self._next_mode_s,
+                           active, FAILSAFE_MODES[self.cfg.node.failsafe_mode])
+        if d.aborted and not self.counters.aborted:
             self.counters.aborted = True
             log.warning("mission aborted by the ground station: stopping (%s), and never moving again",
                         self.cfg.node.failsafe_mode.upper())
         if mission != self._last_mission:
             log.info("mission state %s", "stale broadcast" if mission is None else mission.name)
             self._last_mission = mission
-        want = wanted_mode(mission, self.counters.aborted, bool(self.state_health & Health.OUTSIDE_FENCE), v.mode,
-                           FAILSAFE_MODES[self.cfg.node.failsafe_mode])
-        if self.auth.override:
-            # the operator has the vehicle: ask for nothing, send nothing, until handed back
-            self.want_mode = None
-            return
-        self.want_mode = want
-        if want is not None:
-            self.auth = request(self.auth, want)   # the mode we mean: seeing it engages us
-        if want is not None and v.sysid is not None and now >= self._next_mode_s:
-            if v.mode != want:
-                self.vehicle.set_mode(want)
-                self.counters.mode_requests += 1
-                self._next_mode_s = now + MODE_RETRY_S
-            elif want == MODE_GUIDED and not v.armed:
-                self.vehicle.arm(True)
-                self.counters.arm_requests += 1
-                self._next_mode_s = now + MODE_RETRY_S
+        # while the operator has the vehicle (takeover): nothing asked, nothing sent, until handed back
+        self.want_mode = d.want
+        if d.want is not None:
+            self.auth = request(self.auth, d.want)   # the mode we mean: seeing it engages us
+        if d.set_mode and d.want is not None:
+            self.vehicle.set_mode(d.want)
+            self.counters.mode_requests += 1
+            self._next_mode_s = now + MODE_RETRY_S
+        elif d.arm:
+            self.vehicle.arm(True)
+            self.counters.arm_requests += 1
+            self._next_mode_s = now + MODE_RETRY_S
         # speed and turn rate go out only while GUIDED and we mean it; zero unless active
-        if v.mode == MODE_GUIDED and v.armed and v.sysid is not None:
-            if not (active and want == MODE_GUIDED):
+        if d.send:
+            if d.zero:
                 speed, yaw_rate = 0.0, 0.0
             self.vehicle.speed_yaw_rate(speed, yaw_rate, int(now * 1000.0))
             c = self.counters
