@@ -28,6 +28,7 @@ from groundstation.mission import (Action, Announce, Broadcast, FleetView, Forwa
                                    mission_step)
 from groundstation.scenario import Scenario
 from groundstation.station import GsState, current, gs_init, gs_resume
+from groundstation.config import GsConfig
 from groundstation.gcs_link import GcsLink
 from usv_common.clock import Clock
 from usv_common.geo import Origin
@@ -150,7 +151,7 @@ class GroundStation:
         self.mission = dataclasses.replace(self.mission, gs=gs)
 
     @property
-    def cfg(self) -> Any:
+    def cfg(self) -> GsConfig:
         """The ground station's configuration in force (a GOTO replaces its path)."""
         return self.mission.cfg
 
