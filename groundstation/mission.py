@@ -229,33 +229,38 @@ def announce_now(m: Mission) -> Mission:
 
 
 # ---------------------------------------------------------------- the tick
-def _structure(m: Mission, now_s: float, mission: MissionState | None = None) -> Broadcast:
+def _structure(m: Mission, now_s: float) -> Broadcast:
+    """The structure where it stands (the phases that do not step it), stamped with the ground station's clock."""
     gs = m.gs
-    return Broadcast(StructureBroadcast(now_s, gs.mission if mission is None else mission, gs.shape_version,
-                                        frame_of(gs)))
+    return Broadcast(StructureBroadcast(now_s, gs.mission, gs.shape_version, frame_of(gs)))
 
 
-def _waiting(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float) -> tuple[Mission, list[Action]]:
+def _waiting(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float
+             ) -> tuple[Mission, list[Action]]:
+    """Until every vessel is heard with a position and acknowledges: then the assignment for where they are."""
     pos = fleet.all_positions()
     started = m.started_s if m.started_s is not None else now_s
     if pos is not None and all_acked(fleet, m.gs.shape_version):
         gs = set_mission(start_mission(m.gs, m.cfg, pos), MissionState.IDLE)   # running once acknowledged
-        m = replace(m, gs=gs, phase=Phase.ASSIGNING, next_announce_s=-math.inf)
+        m = replace(m, gs=gs, phase=Phase.ASSIGNING)
         return m, [Log(logging.INFO, f"all {mc.vessels} vessels ready: announcing the slot assignment "
-                                     f"{current(gs).assignment}")]
+                                     f"{current(gs).assignment}"), _structure(m, now_s)]
     if now_s - started > mc.wait_timeout_s:
-        missing = [v for v, (p, a) in enumerate(zip(fleet.positions, fleet.acked_versions)) if p is None or a < 0]
+        heard = zip(fleet.positions, fleet.acked_versions, strict=True)
+        missing = [v for v, (p, a) in enumerate(heard) if p is None or a < 0]
         result = f"vessels {missing} not ready within {mc.wait_timeout_s:.0f} s"
         return replace(m, phase=Phase.FAILED, result=result, over=True), [Log(logging.ERROR, result)]
-    return m, []
+    return m, [_structure(m, now_s)]
 
 
-def _assigning(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float) -> tuple[Mission, list[Action]]:
+def _assigning(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float
+               ) -> tuple[Mission, list[Action]]:
+    """Until every vessel acknowledges the assignment: then the mission runs (its clock starts)."""
     if not all_acked(fleet, m.gs.shape_version):
-        return m, []
+        return m, [_structure(m, now_s)]
     m = replace(m, gs=set_mission(m.gs, MissionState.RUNNING), phase=Phase.RUNNING,
                 mission_t0_s=now_s - m.resume_mt_s)
-    return m, [Log(logging.INFO, "mission started")]
+    return m, [Log(logging.INFO, "mission started"), _structure(m, now_s)]
 
 
 def _apply_schedule(m: Mission, fleet: FleetView, mt: float) -> tuple[Mission, list[Action]]:
@@ -291,38 +296,39 @@ def _live(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: f
     return m, acts
 
 
-def _ended(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float) -> tuple[Mission, list[Action]]:
+def _ended(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float
+           ) -> tuple[Mission, list[Action]]:
+    """DONE or ABORTED: told to the fleet, then (after END_LINGER_S) the ground station may stop."""
+    if m.ended_s is not None and now_s - m.ended_s > END_LINGER_S:
+        m = replace(m, over=True)
+    return m, [_structure(m, now_s)]
+
+
+def _failed(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float
+            ) -> tuple[Mission, list[Action]]:
     return m, []
 
 
 _Tick = Callable[[Mission, FleetView, MissionConfig, float, float], tuple[Mission, list[Action]]]
-# each phase's tick: what it decides; the broadcast of the phases that do not step the structure follows it
+# each phase's tick: its decision and its broadcast
 _TICKS: dict[Phase, _Tick] = {Phase.WAITING: _waiting, Phase.ASSIGNING: _assigning, Phase.RUNNING: _live,
                               Phase.HOLDING: _live, Phase.DONE: _ended, Phase.ABORTED: _ended,
-                              Phase.FAILED: _ended}
-# the mission state the fleet is told before the start (vessels must not move)
-_BEFORE_START = (Phase.WAITING, Phase.ASSIGNING)
+                              Phase.FAILED: _failed}
 
 
-def mission_tick(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float) -> tuple[Mission, list[Action]]:
+def mission_tick(m: Mission, fleet: FleetView, mc: MissionConfig, dt_s: float, now_s: float
+                 ) -> tuple[Mission, list[Action]]:
     """One ground-station tick of period dt_s at now_s: phase, schedule, structure; announce, broadcast."""
     if m.over:
         return m, []
     if m.started_s is None:
         m = replace(m, started_s=now_s)
-    before = m.phase
     version = m.gs.shape_version
-    m, acts = _TICKS[before](m, fleet, mc, dt_s, now_s)
+    m, acts = _TICKS[m.phase](m, fleet, mc, dt_s, now_s)
     if m.phase == Phase.FAILED:
         return m, acts
     if m.gs.shape_version != version:
-        m = replace(m, next_announce_s=-math.inf)   # a new formation (start, schedule, formation.adapt)
-    if before in _BEFORE_START:
-        acts.append(_structure(m, now_s, MissionState.IDLE if m.phase in _BEFORE_START else None))
-    elif before in (Phase.DONE, Phase.ABORTED):
-        acts.append(_structure(m, now_s))
-        if m.ended_s is not None and now_s - m.ended_s > END_LINGER_S:
-            m = replace(m, over=True)
+        m = announce_now(m)   # a new formation (the start's assignment, the schedule, formation.adapt)
     m, ann = _announce(m, fleet, now_s)
     # the formation goes out before the broadcast that names its version
     return m, [a for a in acts if not isinstance(a, Broadcast)] + ann + [a for a in acts if isinstance(a, Broadcast)]

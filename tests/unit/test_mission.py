@@ -2,6 +2,7 @@
 operator command with good and bad arguments, the schedule, and the acknowledgement rules. Pure: no sockets."""
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -137,7 +138,7 @@ def test_wait_timeout_names_the_vessels_not_ready() -> None:
     new, actions = mission_tick(m, fv, MC, DT, WAIT_S + 0.01)
     assert new.phase == Phase.FAILED and new.over
     assert new.result == f"vessels [1, 2] not ready within {WAIT_S:.0f} s"
-    assert actions == [Log(40, new.result)]
+    assert actions == [Log(logging.ERROR, new.result)]
 
 
 def test_running_moves_the_reference_and_starts_the_mission_clock() -> None:
@@ -168,7 +169,7 @@ def test_the_end_tells_running_last_then_done_then_stops() -> None:
     m, actions = mission_tick(m, view(m), MC, DT, t_end)
     assert m.phase == Phase.DONE and m.result == "completed" and m.ended_s == t_end
     assert broadcast_of(actions).bc.mission == MissionState.RUNNING       # the tick's structure, then the end
-    assert Log(20, f"mission complete after {SC.duration_s:.1f} s") in actions
+    assert Log(logging.INFO, f"mission complete after {SC.duration_s:.1f} s") in actions
     m, actions = mission_tick(m, view(m), MC, DT, t_end + END_LINGER_S)
     assert broadcast_of(actions).bc.mission == MissionState.DONE and not m.over
     m, actions = mission_tick(m, view(m), MC, DT, t_end + END_LINGER_S + DT)
