@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _fleet  # noqa: E402
 
-import groundstation.process as gs_process  # noqa: E402
+import groundstation.mission as gs_mission  # noqa: E402  (the mission step calls gs_step)
 
 SIZES = (3, 12, 50)
 PARTS = ("gs_step", "broadcast", "forward", "receive")
@@ -62,11 +62,11 @@ class Timers:
 def run(n: int, ticks: int, paced: bool, tmp: Path) -> dict[str, Any]:
     h = _fleet.StationHarness(n, tmp)
     timers = Timers()
-    real_gs_step = gs_process.gs_step
-    gs_process.gs_step = timers.wrap("gs_step", real_gs_step)
+    real_gs_step = gs_mission.gs_step
+    gs_mission.gs_step = timers.wrap("gs_step", real_gs_step)
     try:
         g = h.gs
-        g._broadcast = timers.wrap("broadcast", g._broadcast)            # type: ignore[method-assign]
+        g._do_broadcast = timers.wrap("broadcast", g._do_broadcast)      # type: ignore[method-assign]
         g._send_all_forward = timers.wrap("forward", g._send_all_forward)  # type: ignore[method-assign]
         h.fleet.recv = timers.wrap("receive", h.fleet.recv)              # type: ignore[method-assign]
         h.until_running()
@@ -96,7 +96,7 @@ def run(n: int, ticks: int, paced: bool, tmp: Path) -> dict[str, Any]:
                "rejected": dict(g.counters.rejected), "moved_m": g.gs.ref.path_length_m,
                "planned": plans0 is not None}
     finally:
-        gs_process.gs_step = real_gs_step
+        gs_mission.gs_step = real_gs_step
         h.close()
     return out
 

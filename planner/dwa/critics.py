@@ -93,7 +93,7 @@ def clearance_term(s: Samples, p: DwaParams) -> np.ndarray:
 
 def velocity_term(s: Samples, p: DwaParams) -> np.ndarray:
     """vel() of eqs. 20-21 (m/s): the sample's speed."""
-    return s.speed_m_s.copy()
+    return np.array(s.speed_m_s, copy=True)
 
 
 GOAL_DISTANCE = Critic("goal_distance", goal_distance_term, lambda p: p.alpha, lambda p: p.goal_span_floor_m)
