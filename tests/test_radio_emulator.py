@@ -515,20 +515,7 @@ def test_launcher_gives_each_fleet_process_its_radio_node(tmp_path: Path) -> Non
     assert rep["preset"] == "sik57" and [n["name"] for n in rep["nodes"]] == names
 
 
-def _fleet_speaks_serial() -> bool:
-    """True once the fleet link has the radio transports (issue 12 item 1: serial:DEVICE:BAUD)."""
-    try:
-        from usv_common.connection import check_fleet_connection
-    except ImportError:
-        return False
-    try:
-        return bool(check_fleet_connection("serial:/dev/pts/0:57600", "probe", "fleet").mode == "serial")
-    except ValueError:
-        return False
-
-
 @pytest.mark.sitl
-@pytest.mark.skipif(not _fleet_speaks_serial(), reason="the serial fleet transport (issue 12 item 1) is not here")
 @pytest.mark.parametrize("preset", ["sik57", "mesh"])
 def test_a_mission_runs_end_to_end_through_the_emulated_radio(tmp_path: Path, preset: str) -> None:
     from sitl.launcher import launch
