@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _fleet  # noqa: E402
 
 import groundstation.mission as gs_mission  # noqa: E402  (the mission step calls gs_step)
+from groundstation.mission import Broadcast  # noqa: E402
 
 SIZES = (3, 12, 50)
 PARTS = ("gs_step", "broadcast", "forward", "receive")
@@ -66,7 +67,8 @@ def run(n: int, ticks: int, paced: bool, tmp: Path) -> dict[str, Any]:
     gs_mission.gs_step = timers.wrap("gs_step", real_gs_step)
     try:
         g = h.gs
-        g._do_broadcast = timers.wrap("broadcast", g._do_broadcast)      # type: ignore[method-assign]
+        # the mission step's broadcast action, performed through the shell's table of performers
+        g._performers[Broadcast] = timers.wrap("broadcast", g._performers[Broadcast])
         g._send_all_forward = timers.wrap("forward", g._send_all_forward)  # type: ignore[method-assign]
         h.fleet.recv = timers.wrap("receive", h.fleet.recv)              # type: ignore[method-assign]
         h.until_running()
