@@ -7,7 +7,7 @@
   clearance (>= 1.0 m), smallest hull separation (>= 2.5 m), the decisions.
 - Big formations: the twelve-vessel block past two obstacles (no adapt).
 - Encounters (COLREGs): clearance (>= 1.0 m), the metrics' encounters, and
-  the verdict of the independent judge of tests/test_colregs_record.py on
+  the verdict of the independent judge of benchmarks/_encounter_judge.py on
   the --record CSV (its own classification and geometry); also the same
   scenarios without the rules (colregs.enabled: false), for contrast.
 - No regression: the paper's 4.6 figure (obstacle_avoidance) and the
@@ -32,7 +32,7 @@ from simulation.lockstep import simulate
 from analysis.metrics import compute_metrics
 from analysis.record_csv import write_record
 from groundstation.scenario import load_scenario
-from tests.test_colregs_record import goal, judge, radii, read_csv
+from benchmarks._encounter_judge import goal, judge, radii, read_csv
 
 SC = ROOT / "config" / "scenarios"
 PASSAGES = ("passage_wall_gap", "passage_column", "passage_block12")
@@ -59,7 +59,7 @@ def passages() -> None:
 
 
 def encounters() -> None:
-    print("Encounters (COLREGs); judge = tests/test_colregs_record.py on the --record CSV")
+    print("Encounters (COLREGs); judge = benchmarks/_encounter_judge.py on the --record CSV")
     with tempfile.TemporaryDirectory() as tmp:
         for name in ENCOUNTERS:
             for rules in (True, False):
