@@ -82,8 +82,8 @@ def wait_sim(clock: SimClock, seconds: float, each: Callable[[], None] | None = 
 def wait_sim_all(clocks: Sequence[SimClock], seconds: float) -> None:
     """Until every clock has advanced by seconds (vehicles' clocks started at different moments)."""
     targets = [c.sim_s + seconds for c in clocks]
-    wait_until(lambda: all(c.sim_s >= t for c, t in zip(clocks, targets, strict=True)), f"{seconds:g} s of simulated time on "
-               "every vehicle", clock=clocks[0], sim_s=seconds + 10.0)
+    wait_until(lambda: all(c.sim_s >= t for c, t in zip(clocks, targets, strict=True)),
+               f"{seconds:g} s of simulated time on every vehicle", clock=clocks[0], sim_s=seconds + 10.0)
 
 
 def wait_exit(proc: subprocess.Popen[Any], what: str, *, clock: SimClock | None = None, sim_s: float,
