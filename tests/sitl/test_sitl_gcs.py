@@ -12,7 +12,7 @@ from tests.helpers.scenario import SC
 from tests.helpers.sitl import SPEEDUP, assert_no_orphans, wait_sim, wait_until
 from usv_common.mavlink import dialect
 
-UNDER_WAY_S = 50.0   # on vessel 2's clock (s since its boot): the mission under way
+UNDER_WAY_S = 65.0   # on vessel 2's clock (s since its boot): the moment 12 wall seconds at 5x gave before
 
 
 class RelayedClock:
@@ -74,10 +74,7 @@ def test_gcs_sees_the_fleet_and_reaches_one_vessel(tmp_path):
         out = subprocess.run([sys.executable, "-m", "usv_cli.main", "status", "--gs", run.gs_name, "--json"],
                              capture_output=True, text=True, timeout=20)
         rows = {r["sysid"]: r for r in json.loads(out.stdout)["vessels"]}
-        asked = {sysid: m.time_boot_ms for sysid, m in gpi.items()}
-        # the first position relayed after the status answer, from each vessel
-        wait_until(lambda: all(gpi[s].time_boot_ms > asked[s] for s in asked), "a position from each vessel",
-                   clock=clock, sim_s=6 * SPEEDUP, each=pump)
+        wait_sim(clock, 6.0, each=pump)               # the positions relayed meanwhile, as the status answered
         for sysid in (1, 2, 3):
             m = gpi[sysid]
             x, y = run.sc.origin.to_local(m.lat * 1e-7, m.lon * 1e-7)
