@@ -55,6 +55,7 @@ from collections.abc import Callable
 
 from usv_common.errors import ConfigError
 from usv_common.mavlink import dialect
+from usv_common.mavlink.parser import reset_parser
 from usv_common.mavlink.signing import (IFLAG_SIGNED, MAVLINK2_STX, SIGNATURE_BLOCK_LEN, SigningState,
                                         enable_signing, is_signed_frame)
 
@@ -185,9 +186,7 @@ class FleetSocket:
         return enable_signing(mav, self._key, self.link_id)
 
     def _reset(self) -> None:
-        self.rx.buf = bytearray()
-        self.rx.buf_index = 0
-        self.rx.expected_length = self.mod.HEADER_LEN_V1 + 2
+        reset_parser(self.rx)
 
     def _precheck(self, data: bytes, addr: Addr) -> bool:
         """Cheap checks before parsing (see the module doc); False: dropped and counted."""
