@@ -69,14 +69,10 @@ PRESET_SIZES = (12, 24, 30)
 
 
 def radio_model() -> tuple[Any, str]:
-    """usv_common.radio_model, or (until the emulator's branch is merged) the tests' stand-in of its API."""
-    try:
-        from usv_common import radio_model as rm  # type: ignore[attr-defined]
-        return rm, "usv_common.radio_model"
-    except ImportError:
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-        from tests import radio_model_standin as rm_standin
-        return rm_standin, "STAND-IN tests/radio_model_standin.py (usv_common.radio_model is not in this tree)"
+    """usv_common.radio_model: the emulator's own air-time accounting."""
+    from usv_common import radio_model as rm
+    return rm, "usv_common.radio_model"
+
 
 CAPACITY_B_S = 57600 / 10.0      # 8N1: 10 bits per byte on the serial side
 SIZES = (3, 12, 24)

@@ -7,7 +7,7 @@
   clearance (>= 1.0 m), smallest hull separation (>= 2.5 m), the decisions.
 - Big formations: the twelve-vessel block past two obstacles (no adapt).
 - Encounters (COLREGs): clearance (>= 1.0 m), the metrics' encounters, and
-  the verdict of the independent judge of benchmarks/_encounter_judge.py on
+  the verdict of the independent judge of analysis/encounter_judge.py on
   the --record CSV (its own classification and geometry); also the same
   scenarios without the rules (colregs.enabled: false), for contrast.
 - No regression: the paper's 4.6 figure (obstacle_avoidance) and the
@@ -33,7 +33,7 @@ from analysis.metrics import compute_metrics  # noqa: E402
 from analysis.record_csv import write_record  # noqa: E402
 from groundstation.reference import GoalPath  # noqa: E402
 from groundstation.scenario import load_scenario  # noqa: E402
-from benchmarks._encounter_judge import goal, judge, radii, read_csv  # noqa: E402
+from analysis.encounter_judge import goal, judge, radii, read_csv  # noqa: E402
 
 SC = ROOT / "config" / "scenarios"
 PASSAGES = ("passage_wall_gap", "passage_column", "passage_block12")
@@ -62,7 +62,7 @@ def passages() -> None:
 
 
 def encounters() -> None:
-    print("Encounters (COLREGs); judge = benchmarks/_encounter_judge.py on the --record CSV")
+    print("Encounters (COLREGs); judge = analysis/encounter_judge.py on the --record CSV")
     with tempfile.TemporaryDirectory() as tmp:
         for name in ENCOUNTERS:
             for rules in (True, False):

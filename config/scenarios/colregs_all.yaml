@@ -3,7 +3,7 @@
 # (rule 14), one crossing from starboard (rule 15, give way), one crossing from port
 # (rule 17, stand on) and a slower boat ahead (rule 13, overtaking).  The boats keep their
 # course and speed (none gives way).  Compliance is judged from the --record CSV by
-# benchmarks/_encounter_judge.py (tests/lockstep/test_colregs_record.py).
+# analysis/encounter_judge.py (tests/lockstep/test_colregs_record.py).
 name: colregs_all
 description: "Head-on, crossing from starboard, crossing from port and overtaking in one mission (COLREGs 13-17)."
 setting: default

@@ -1,6 +1,6 @@
 # COLREGs for the formation as one vessel (planner/colregs.py): the three-vessel
 # arrowhead heads north to (150, 0) and meets one boat (a moving circle at constant velocity,
-# which never gives way).  Compliance is judged from the --record CSV by benchmarks/_encounter_judge.py (tests/lockstep/test_colregs_record.py).
+# which never gives way).  Compliance is judged from the --record CSV by analysis/encounter_judge.py (tests/lockstep/test_colregs_record.py).
 name: colregs_crossing_starboard
 description: "Rule 15: a boat crosses from starboard on a collision course; the fleet gives way early, to starboard, and passes astern of it."
 setting: default

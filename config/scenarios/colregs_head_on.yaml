@@ -1,6 +1,6 @@
 # COLREGs for the formation as one vessel (planner/colregs.py): the three-vessel
 # arrowhead heads north to (150, 0) and meets one boat (a moving circle at constant velocity,
-# which never gives way).  Compliance is judged from the --record CSV by benchmarks/_encounter_judge.py (tests/lockstep/test_colregs_record.py).
+# which never gives way).  Compliance is judged from the --record CSV by analysis/encounter_judge.py (tests/lockstep/test_colregs_record.py).
 name: colregs_head_on
 description: "Rule 14: a boat comes head-on (nearly reciprocal course, slightly to starboard of the track); the fleet alters to starboard and passes port to port."
 setting: default

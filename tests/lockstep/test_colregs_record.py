@@ -1,7 +1,7 @@
 """COLREGs compliance judged from the --record CSV alone, by a judge with geometry of its own.
 
 Nothing here uses the planner's classification or its state: the run is recorded with
-``usv-gs simulate --record`` and judged by benchmarks/_encounter_judge.py (the csv module, the
+``usv-gs simulate --record`` and judged by analysis/encounter_judge.py (the csv module, the
 tracks, textbook numbers), the same judge benchmarks/planner_figures.py prints the verdicts of.
 """
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from benchmarks._encounter_judge import goal, judge, radii, read_csv
+from analysis.encounter_judge import goal, judge, radii, read_csv
 from usv_cli.main import main
 
 SC = Path(__file__).resolve().parents[2] / "config" / "scenarios"

@@ -10,17 +10,12 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from usv_common.errors import UsvError  # noqa: E402
+from usv_common.errors import UsvError
 
 COLUMNS = ["t_s", "kind", "id", "x_m", "y_m", "yaw_rad", "speed_m_s"]
 RISK_M = 20.0              # a closest approach nearer than this (centres) ...
