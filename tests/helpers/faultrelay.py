@@ -34,7 +34,7 @@ import socket
 import threading
 import time
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable
 
 Addr = tuple[str, int]
 MAX_DATAGRAM = 65535
@@ -177,7 +177,7 @@ class FaultRelay:
         self.listen.close()
         self.upstream.close()
 
-    def __enter__(self) -> "FaultRelay":
+    def __enter__(self) -> FaultRelay:
         return self
 
     def __exit__(self, *exc: object) -> None:

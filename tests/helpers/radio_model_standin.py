@@ -13,7 +13,7 @@ radio-emu branch's sourced ones.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from collections.abc import Iterable
 
 
 @dataclass(frozen=True)

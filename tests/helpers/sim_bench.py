@@ -5,7 +5,8 @@ sockets; ``Bench`` ticks one hull at the server's rate with a GCS on that link.
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2

@@ -40,8 +40,8 @@ def test_billion_laughs_is_refused_at_once(tmp_path):
     assert len(LAUGHS) < 1200
     t0 = time.monotonic()
     try:
-        p = subprocess.run([sys.executable, "-m", "usv_cli.main", "simulate", str(path)], capture_output=True, check=False,
-                           text=True, timeout=20, preexec_fn=_limit_memory, env=dict(os.environ))
+        p = subprocess.run([sys.executable, "-m", "usv_cli.main", "simulate", str(path)], capture_output=True,
+                           check=False, text=True, timeout=20, preexec_fn=_limit_memory, env=dict(os.environ))
     except subprocess.TimeoutExpired:
         pytest.fail("the loader still runs after 20 s")
     took = time.monotonic() - t0

@@ -59,8 +59,8 @@ def test_control_commands_must_be_signed_with_the_runs_key(tmp_path):
         key = bytes.fromhex(json.loads(entry.read_text())["key"])
         assert not _raw_command(port, ctl.CMD_ABORT, key=bytes(range(1, 33))), "a wrongly signed abort was answered"
         # the operator's CLI, with the key from the registry
-        p = subprocess.run([sys.executable, "-m", "usv_cli.main", "status", "--gs", "sec"], capture_output=True, check=False,
-                           text=True, timeout=20, env=env)
+        p = subprocess.run([sys.executable, "-m", "usv_cli.main", "status", "--gs", "sec"], capture_output=True,
+                           check=False, text=True, timeout=20, env=env)
         assert p.returncode == 0 and "sec: waiting, mission idle" in p.stdout, p.stdout + p.stderr   # not aborted
         assert _raw_command(port, ctl.CMD_STATUS, key=key)
     finally:

@@ -25,7 +25,8 @@ def test_ground_station_killed_then_restarted(tmp_path):
         t_kill = [t.sim_s for t in taps]           # each vehicle's own clock
         wait_sim_all(taps, 6)
         for tap, t0 in zip(taps, t_kill, strict=True):
-            # every command from 2 s after the kill is zero (once in LOITER, the failsafe mode, the onboard stops sending) ...
+            # every command from 2 s after the kill is zero (once in LOITER, the failsafe mode, the onboard
+            # stops sending) ...
             late = tap.messages("SET_POSITION_TARGET_LOCAL_NED", "up", since=t0 + 2.0)
             assert all(m.vx == 0.0 and m.yaw_rate == 0.0 for _, m in late), "commands not zero after 2 s"
             # ... and within those 2 s either a zero command went out or the vehicle was in LOITER

@@ -44,7 +44,8 @@ def test_ground_station_killed_in_a_current_every_vessel_loiters(tmp_path, model
             t_kill, t_end = kill_s[i], end_s[i]
             # in LOITER from the autopilot's accepting ACK of the mode change (its heartbeat says so
             # up to 1 s later), and still in LOITER at the end
-            acks = [t for t, m in tap.messages("COMMAND_ACK", "down", since=t_kill) if m.command == 176 and m.result == 0]
+            acks = [t for t, m in tap.messages("COMMAND_ACK", "down", since=t_kill)
+                    if m.command == 176 and m.result == 0]
             hbs = [(t, m.custom_mode) for t, m in tap.messages("HEARTBEAT", "down", since=t_kill) if m.type == 11]
             loiter = sorted(acks + [t for t, mode in hbs if mode == MODE_LOITER])
             assert loiter and hbs and hbs[-1][1] == MODE_LOITER, f"vessel {i} not in LOITER"

@@ -51,7 +51,7 @@ def test_gcs_sees_the_fleet_and_reaches_one_vessel(tmp_path):
         while time.monotonic() < end:
             try:
                 data, addr = sock.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             gs_addr = addr
             for m in rx.parse_buffer(data) or []:

@@ -43,7 +43,7 @@ class Gcs:
         while time.monotonic() < end:
             try:
                 data, addr = self.sock.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             self.gs = addr
             for m in self.rx.parse_buffer(data) or []:

@@ -93,7 +93,8 @@ def test_unreachable_only_when_no_configuration_has_a_route():
     nav = nav_init(start, (100.0, 0.0), wall(4.0), 7.0, p, (7.0, 4.6, 1.0), 20.0)
     assert nav.status == "moving" and nav.route_body_m == 1.0
     # a goal enclosed by a ring: no body has a route, and the reason names each
-    ring = np.array([[100.0 + 8 * math.cos(a), 8 * math.sin(a), 2.0, 0.0, 0.0] for a in np.linspace(0, 2 * math.pi, 24)])
+    ring = np.array([[100.0 + 8 * math.cos(a), 8 * math.sin(a), 2.0, 0.0, 0.0]
+                     for a in np.linspace(0, 2 * math.pi, 24)])
     nav = nav_init(start, (100.0, 0.0), ring, 7.0, p, (7.0, 4.6, 1.0), 20.0)
     assert nav.status == "unreachable"
     assert nav.reason.startswith("no route for any allowed configuration") and nav.reason.count("body ") == 3

@@ -7,7 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from tests.helpers import radio_model_standin as rm
-from usv_common.airtime import (ANNOUNCE_FLOOR_HZ, STATE_FLOOR_HZ, STRUCTURE_FLOOR_HZ, AirtimeMeter, DefaultRates, FlowControl, Stream,
+from usv_common.airtime import (ANNOUNCE_FLOOR_HZ, STATE_FLOOR_HZ, STRUCTURE_FLOOR_HZ, AirtimeMeter, DefaultRates,
+                                FlowControl, Stream,
                                 Tier, allocate, bytes_capacity, fleet_streams, flow_control_step, neighbour_stale_s,
                                 parse_capacity, slowed_rate_hz)
 from usv_common.errors import ConfigError
@@ -52,7 +53,8 @@ def test_verdict_and_what_is_cut(n: int, cap_b_s: float, verdict: str, cut: set[
     assert a.utilisation_default >= a.utilisation
 
 
-@pytest.mark.parametrize("n, cap_b_s", [(12, 5760), (24, 5760), (30, 5760), (40, 5760), (12, 1000), (24, 20000), (6, 3000)])
+@pytest.mark.parametrize("n, cap_b_s", [(12, 5760), (24, 5760), (30, 5760), (40, 5760), (12, 1000), (24, 20000),
+                                       (6, 3000)])
 def test_priority_order_and_floors(n: int, cap_b_s: float) -> None:
     streams, a = plan(n, cap_b_s)
     by = {s.name: s for s in streams}

@@ -29,7 +29,7 @@ def onboard_doc(**over: object) -> dict:
     return doc
 
 
-# ---------------------------------------------------------------- item 7 (the billion laughs: tests/sitl/test_cli_processes.py)
+# -------------------------------------------- item 7 (the billion laughs: tests/sitl/test_cli_processes.py)
 @pytest.mark.parametrize("text, words", [
     ("x: &a 1\ny: *a\n", "anchors"),
     ("x: *a\n", "aliases"),
@@ -63,7 +63,8 @@ def test_nesting_deeper_than_the_cap_is_refused(tmp_path):
 # ---------------------------------------------------------------- item 11
 def line_shape(n: int, spacing_m: float = 12.0) -> str:
     slots = ", ".join(f"[0, {spacing_m * (i - (n - 1) / 2):g}]" for i in range(n))
-    return scenario_with(GOOD, remove=["formation.shapes.triangle"], add={"formation.shapes.line": yaml.safe_load(f"[{slots}]")})
+    return scenario_with(GOOD, remove=["formation.shapes.triangle"],
+                         add={"formation.shapes.line": yaml.safe_load(f"[{slots}]")})
 
 
 def test_fleet_size_is_capped_below_the_ground_stations_system_id(tmp_path):

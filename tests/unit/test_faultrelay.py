@@ -38,7 +38,7 @@ class Collector(threading.Thread):
         while not self.stop.is_set():
             try:
                 data, addr = self.sock.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return

@@ -14,7 +14,8 @@ import random
 import socket
 import time
 import tty
-from typing import Any, Iterator
+from typing import Any
+from collections.abc import Iterator
 
 import pytest
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 import pytest
 from numpy.testing import assert_allclose
@@ -223,7 +224,8 @@ def test_sys_status_bits_follow_mode_and_arming() -> None:
         assert word & sensors == sensors
     fence = mavlink2.MAV_SYS_STATUS_GEOFENCE
     assert s.onboard_control_sensors_health & fence and not s.onboard_control_sensors_present & fence
-    xy_control, motors = mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL, mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    xy_control = mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    motors = mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     assert not s.onboard_control_sensors_enabled & (xy_control | motors)      # MANUAL, disarmed
     b.guided_armed()
     b.run(1.0)
@@ -411,7 +413,7 @@ def test_mission_upload_download_and_auto() -> None:
             visited.append((reached[-1].seq, xy(b)))
     b.run(120.0, each=watch)
     assert [seq for seq, _ in visited] == [1, 2, 3]
-    for (seq, (x, y)), (n, e) in zip(visited, points):
+    for (_seq, (x, y)), (n, e) in zip(visited, points):
         assert math.hypot(x - n, y - e) <= ServerParams().wp_radius_m + 0.1
     assert "Mission Complete" in b.link.texts() and b.server.mode == Mode.AUTO
     assert b.state.speed_m_s < 0.01                                             # MIS_DONE_BEHAVE 0: stopped

@@ -284,7 +284,7 @@ def test_same_seed_same_bytes() -> None:
     for _ in range(2):
         b = Bench(noisy, seed=42)
         b.guided_armed()
-        b.run(8.0, each=lambda: b.link.gcs_send(set_target(1.0, 0.1)))
+        b.run(8.0, each=lambda b=b: b.link.gcs_send(set_target(1.0, 0.1)))
         b.run(6.0)
         wires.append(bytes(b.link.wire))
     assert wires[0] == wires[1] and len(wires[0]) > 1000

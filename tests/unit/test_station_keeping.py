@@ -150,7 +150,8 @@ def test_observer_learns_only_across_the_heading():
     st = observe(0.0, (0.5, 0.2))
     assert_allclose((st.obs_x_m_s, st.obs_y_m_s), (0.0, 0.2), atol=1e-3)
     # then heading east: the north part appears across the heading and is learnt too
-    st = observe(math.pi / 2, (0.5, 0.0), steps=1000, state=DriftState(0.0, 0.0, st.obs_x_m_s, st.obs_y_m_s, math.pi / 2))
+    st = observe(math.pi / 2, (0.5, 0.0), steps=1000,
+                 state=DriftState(0.0, 0.0, st.obs_x_m_s, st.obs_y_m_s, math.pi / 2))
     assert_allclose(st.total, (0.5, 0.2), atol=1e-3)
 
 
