@@ -68,3 +68,22 @@ def test_tlog_reads_back_and_mavlogdump_decodes_it(tmp_path, codecs):
 def test_importing_plots_does_not_import_matplotlib():
     code = "import sys, analysis.plots; sys.exit('matplotlib' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=60).returncode == 0
+
+
+@pytest.mark.parametrize("fleet, code, says", [
+    ("serial:/dev/ttyUSB0", 2, "expected serial:DEVICE:BAUD"),
+    ("serial:/dev/usv-no-such-radio:57600", 1, "cannot open the fleet link serial:/dev/usv-no-such-radio:57600"),
+])
+def test_usv_onboard_refuses_a_bad_radio_link_clearly(tmp_path: Path, fleet: str, code: int, says: str) -> None:
+    import yaml
+
+    from groundstation.scenario import load_scenario
+
+    root = str(Path(__file__).resolve().parents[2])
+    sc = load_scenario(os.path.join(root, "config", "scenarios", "three_line.yaml"))
+    path = tmp_path / "onboard.yaml"
+    path.write_text(yaml.safe_dump(sc.onboard_document(0, "udpout:127.0.0.1:9", "udpout:127.0.0.1:9")))
+    out = subprocess.run([sys.executable, "-m", "onboard.cli", str(path), "--fleet", fleet, "--duration", "1"],
+                         capture_output=True, text=True, timeout=60, env=dict(os.environ, PYTHONPATH=root))
+    assert out.returncode == code and says in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr

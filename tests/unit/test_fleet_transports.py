@@ -271,28 +271,6 @@ def test_onboard_config_takes_a_radio_fleet_link(tmp_path: Any) -> None:
         load_onboard(str(path))
 
 
-@pytest.mark.parametrize("fleet, code, says", [
-    ("serial:/dev/ttyUSB0", 2, "expected serial:DEVICE:BAUD"),
-    ("serial:/dev/usv-no-such-radio:57600", 1, "cannot open the fleet link serial:/dev/usv-no-such-radio:57600"),
-])
-def test_usv_onboard_refuses_a_bad_radio_link_clearly(tmp_path: Any, fleet: str, code: int, says: str) -> None:
-    import subprocess
-    import sys
-
-    import yaml
-
-    from groundstation.scenario import load_scenario
-
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    sc = load_scenario(os.path.join(root, "config", "scenarios", "three_line.yaml"))
-    path = tmp_path / "onboard.yaml"
-    path.write_text(yaml.safe_dump(sc.onboard_document(0, "udpout:127.0.0.1:9", "udpout:127.0.0.1:9")))
-    out = subprocess.run([sys.executable, "-m", "onboard.cli", str(path), "--fleet", fleet, "--duration", "1"],
-                         capture_output=True, text=True, timeout=60, env=dict(os.environ, PYTHONPATH=root))
-    assert out.returncode == code and says in out.stderr, out.stderr
-    assert "Traceback" not in out.stderr
-
-
 def test_serial_output_buffer_overflow_is_counted_not_blocking() -> None:
     pty = Pty()
     link = SerialFleetLink(f"serial:{pty.path}:57600", key=KEY)
