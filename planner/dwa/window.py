@@ -32,28 +32,6 @@ class Window:
     omega_hi_rad_s: float
 
 
-@dataclass(frozen=True)
-class DwaEvaluation:
-    """Every sample of one plan, for tests and diagnostics. Arrays have shape (S,), S = v_samples * omega_samples.
-
-    Sample s is speed index s // omega_samples, turn-rate index s % omega_samples.
-    score is -inf where not admissible.  index is the chosen sample.
-    """
-
-    window: Window
-    speed_m_s: np.ndarray
-    yaw_rate_rad_s: np.ndarray
-    rim_ok: np.ndarray
-    admissible: np.ndarray
-    clearance_m: np.ndarray
-    goal_term: np.ndarray
-    clearance_term: np.ndarray
-    velocity_term: np.ndarray
-    score: np.ndarray
-    index: int
-    status: str
-
-
 def _clamp(value: float, lo: float, hi: float) -> float:
     return lo if value < lo else hi if value > hi else value
 
