@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usv_common.geometry import clamp
 from planner.dwa.params import DwaParams, DwaState
 
 
@@ -32,10 +33,6 @@ class Window:
     omega_hi_rad_s: float
 
 
-def _clamp(value: float, lo: float, hi: float) -> float:
-    return lo if value < lo else hi if value > hi else value
-
-
 def dynamic_window(state: DwaState, goal_distance_m: float, params: DwaParams) -> Window:
     """Vm ∩ Vd (eqs. 16-17) over one planning period, the speed capped to stop at the goal.
 
@@ -44,12 +41,12 @@ def dynamic_window(state: DwaState, goal_distance_m: float, params: DwaParams) -
     """
     p = params
     dt = p.plan_period_s
-    v_lo = _clamp(state.speed_m_s - p.decel_m_s2 * dt, p.v_min_m_s, p.v_max_m_s)
-    v_hi = _clamp(state.speed_m_s + p.accel_m_s2 * dt, p.v_min_m_s, p.v_max_m_s)
+    v_lo = clamp(state.speed_m_s - p.decel_m_s2 * dt, p.v_min_m_s, p.v_max_m_s)
+    v_hi = clamp(state.speed_m_s + p.accel_m_s2 * dt, p.v_min_m_s, p.v_max_m_s)
     v_cap = math.sqrt(2.0 * p.decel_m_s2 * max(0.0, goal_distance_m - p.goal_tolerance_m))
     v_hi = max(v_lo, min(v_hi, v_cap))
-    w_lo = _clamp(state.yaw_rate_rad_s - p.yaw_accel_rad_s2 * dt, -p.omega_max_rad_s, p.omega_max_rad_s)
-    w_hi = _clamp(state.yaw_rate_rad_s + p.yaw_accel_rad_s2 * dt, -p.omega_max_rad_s, p.omega_max_rad_s)
+    w_lo = clamp(state.yaw_rate_rad_s - p.yaw_accel_rad_s2 * dt, -p.omega_max_rad_s, p.omega_max_rad_s)
+    w_hi = clamp(state.yaw_rate_rad_s + p.yaw_accel_rad_s2 * dt, -p.omega_max_rad_s, p.omega_max_rad_s)
     return Window(v_lo, v_hi, w_lo, w_hi)
 
 
